@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""Single entry point for a fresh machine: set up `.venv`, then run the main job or the tests.
+
+Usage:
+    python3 tools/dev.py setup
+    python3 tools/dev.py run  [-- extra args for aerobat_gym.main]
+    python3 tools/dev.py test [--all] [-- extra pytest args]
+
+Standard library only, so it runs before anything is installed.
+
+Environment:
+    AEROBAT_TORCH_SPEC  torch requirement to install (default "torch==2.13.0").
+    AEROBAT_SKIP_TORCH  set to 1 to leave torch alone.
+    CI                  "true" on CI; only reported, the selection is the same everywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+VENV = ROOT / ".venv"
+STAMP = VENV / ".aerobat_stamp"
+PYPROJECT = ROOT / "pyproject.toml"
+# Windows venvs put executables in Scripts\, POSIX ones in bin/.
+BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
+PYTHON = BIN / ("python.exe" if os.name == "nt" else "python")
+
+DEFAULT_TORCH_SPEC = "torch==2.13.0"
+TORCH_CPU_INDEX = "https://download.pytorch.org/whl/cpu"
+PYTEST_NO_TESTS = 5  # pytest's exit code when it collected nothing
+
+
+def step(message: str) -> None:
+    print(f"[dev] {message}", flush=True)
+
+
+def call(cmd: list[str | os.PathLike[str]], check: bool = True) -> int:
+    """Run a command from the repo root, echoing it; exit on failure when `check`."""
+    step("$ " + " ".join(str(c) for c in cmd))
+    code = subprocess.call([str(c) for c in cmd], cwd=ROOT)
+    if check and code != 0:
+        step(f"command failed with exit code {code}")
+        sys.exit(code)
+    return code
+
+
+def pip(*args: str, check: bool = True) -> int:
+    return call([PYTHON, "-m", "pip", *args], check=check)
+
+
+def ensure_venv() -> None:
+    if PYTHON.exists():
+        step(f"using existing {VENV.relative_to(ROOT)}")
+        return
+    step(f"creating {VENV.relative_to(ROOT)} with {sys.executable}")
+    call([sys.executable, "-m", "venv", VENV])
+    pip("install", "--quiet", "--upgrade", "pip")
+
+
+def ensure_torch() -> None:
+    """Install a CPU build of torch unless the venv already has one (e.g. a CUDA build)."""
+    if os.environ.get("AEROBAT_SKIP_TORCH") == "1":
+        step("AEROBAT_SKIP_TORCH=1: leaving torch alone")
+        return
+    if call([PYTHON, "-c", "import torch"], check=False) == 0:
+        step("torch already importable in the venv: keeping it")
+        return
+    spec = os.environ.get("AEROBAT_TORCH_SPEC", DEFAULT_TORCH_SPEC)
+    step(f"installing {spec} (CPU build) from the PyTorch CPU index")
+    # Short timeout and no retries: on some machines that host is unreachable.
+    cpu_index = ["--index-url", TORCH_CPU_INDEX, "--timeout", "15", "--retries", "0"]
+    code = pip("install", spec, *cpu_index, check=False)
+    if code != 0:
+        # On the lab machines a plain install picks up a local CPU wheel.
+        step("CPU index failed; falling back to the default index")
+        pip("install", spec)
+
+
+def ensure_project() -> None:
+    """Editable install with the train and dev extras, skipped while pyproject.toml is unchanged."""
+    digest = hashlib.sha256(PYPROJECT.read_bytes()).hexdigest()
+    if STAMP.exists() and STAMP.read_text().strip() == digest:
+        step("project already installed for this pyproject.toml")
+        return
+    step("installing the project in editable mode with [train,dev]")
+    pip("install", "-e", ".[train,dev]")
+    STAMP.write_text(digest + "\n")
+
+
+def setup() -> None:
+    ensure_venv()
+    ensure_torch()
+    ensure_project()
+
+
+def run_main(extra: list[str]) -> int:
+    if not (ROOT / "aerobat_gym" / "main.py").exists():
+        step("error: aerobat_gym/main.py does not exist yet, so there is no main job to run")
+        return 1
+    step("running the main job")
+    return call([PYTHON, "-m", "aerobat_gym.main", *extra], check=False)
+
+
+def run_tests(include_slow: bool, extra: list[str]) -> int:
+    # Locally and on CI alike: skip slow tests unless --all. Extra args come last, so a
+    # caller's own `-m` wins over ours.
+    selection = [] if include_slow else ["-m", "not slow"]
+    where = "on CI" if os.environ.get("CI") == "true" else "locally"
+    scope = "all tests" if include_slow else "tests not marked slow"
+    step(f"running {scope} {where}")
+    code = call([PYTHON, "-m", "pytest", *selection, *extra], check=False)
+    if code == PYTEST_NO_TESTS:
+        step("error: pytest collected no tests; treating that as a failure")
+        return 1
+    return code
+
+
+def main(argv: list[str]) -> int:
+    # Everything after a bare `--` goes to the child untouched.
+    extra: list[str] = []
+    if "--" in argv:
+        cut = argv.index("--")
+        argv, extra = argv[:cut], argv[cut + 1 :]
+    parser = argparse.ArgumentParser(prog="tools/dev.py", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("setup", help="create .venv and install everything")
+    commands.add_parser("run", help="set up, then run python -m aerobat_gym.main")
+    test = commands.add_parser("test", help="set up, then run pytest")
+    test.add_argument("--all", action="store_true", help="include tests marked slow")
+    args = parser.parse_args(argv)
+
+    setup()
+    if args.command == "run":
+        return run_main(extra)
+    if args.command == "test":
+        return run_tests(args.all, extra)
+    step("setup complete")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
