@@ -1,0 +1,454 @@
+"""Every physical and numerical parameter of the Aerobat model, in one place.
+
+All values are SI (metres, kilograms, seconds, radians) unless a name ends in ``_deg``.
+Each number carries its source in a comment:
+
+* ``[MODEL §n]``   -- ``shared/design/MODEL.md`` section *n* (the project's physical spec),
+  which in turn cites the lab's public Aerobat linkage and its 2020 simplified model.
+* ``[paper eq. n]`` -- Sihite et al., SPIE 2021 (the MIMIC paper).
+* ``[ours]``        -- a choice of this project; the reason is given next to it and the
+  evidence lives in ``docs/``.
+
+Parameters are frozen dataclasses. Change them with :meth:`AerobatParams.replace` (dotted
+keyword overrides such as ``{"crank.freq_hz": 8.0}``) or :meth:`AerobatParams.from_yaml`.
+Every construction is validated; an impossible value raises :class:`ParameterError`
+naming the field, the value and the valid range.
+
+Example:
+    >>> p = AerobatParams()
+    >>> round(p.mass.total_mass, 3)
+    0.02
+    >>> p2 = p.replace({"crank.freq_hz": 8.0})
+    >>> p2.crank.omega_ref  # doctest: +ELLIPSIS
+    50.26...
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+MM = 1e-3  # metres per millimetre
+DEG = math.pi / 180.0  # radians per degree
+
+#: Order of the four FDC lengths everywhere in the code base.
+FDC_NAMES: tuple[str, str, str, str] = ("L3b", "L3c", "L5a", "L5b")
+
+
+class ParameterError(ValueError):
+    """A parameter value is impossible or outside its valid range."""
+
+
+def _require(cond: bool, name: str, value: Any, valid: str) -> None:
+    if not cond:
+        raise ParameterError(f"{name} = {value!r} is invalid; valid: {valid}")
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for n in names:
+        v = getattr(obj, n)
+        _require(
+            isinstance(v, (int, float)) and math.isfinite(v) and v > 0,
+            f"{type(obj).__name__}.{n}",
+            v,
+            "a finite number > 0",
+        )
+
+
+def _finite(obj: Any, *names: str) -> None:
+    for n in names:
+        v = getattr(obj, n)
+        vals = v if isinstance(v, tuple) else (v,)
+        _require(
+            all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals),
+            f"{type(obj).__name__}.{n}",
+            v,
+            "finite number(s)",
+        )
+
+
+# Kinetic sculpture (left wing; right wing is the mirror image y -> -y)   [MODEL §2]
+
+
+@dataclass(frozen=True)
+class LinkageParams:
+    """Geometry of the kinetic-sculpture linkage in the KS plane (p1, p2) = (body y, body z).
+
+    Lengths in metres, angles in radians. The four FDC lengths (L3b, L3c, L5a, L5b) here are
+    the *nominal* values; the live values are inputs of the linkage solver.
+    """
+
+    L1: float = 7.5 * MM  # crank [MODEL §2]
+    L2a: float = 35.0 * MM  # coupler, crank pin -> joint 4 [MODEL §2]
+    L2b: float = 5.0 * math.cos(35 * DEG) * MM  # coupler ternary offset [MODEL §2]
+    L2c: float = 5.0 * math.sin(35 * DEG) * MM  # coupler ternary offset [MODEL §2]
+    L3a: float = 50.0 * MM  # humerus length [MODEL §2]
+    L3b: float = 6.71 * MM  # humerus, FDC 1 nominal [MODEL §2]
+    L3c: float = 6.0 * MM  # humerus, FDC 2 nominal [MODEL §2]
+    alpha3: float = -15.0 * DEG  # humerus bend angle [MODEL §2]
+    L4: float = 36.0 * MM  # coupler -> rocker link [MODEL §2]
+    L5a: float = 11.18 * MM  # rocker, FDC 3 nominal [MODEL §2]
+    L5b: float = 10.0 * MM  # rocker, FDC 4 nominal [MODEL §2]
+    L5c: float = 78.78 * MM  # rocker long arm [MODEL §2]
+    L5d: float = -3.89 * MM  # rocker long-arm offset (signed) [MODEL §2]
+    L6: float = 36.0 * MM  # rocker -> radius link [MODEL §2]
+    L7a: float = 90.0 * MM  # radius length, elbow -> tip [MODEL §2]
+    L7b: float = 35.0 * MM  # radius, elbow -> joint 10 along the radius [MODEL §2]
+    L7c: float = 15.0 * MM  # radius, joint 10 offset normal to the radius [MODEL §2]
+    P1: tuple[float, float] = (-10.0 * MM, -9.8 * MM)  # crank pivot, fixed to body [MODEL §2]
+    P5: tuple[float, float] = (
+        22.0 * MM * math.cos(20 * DEG),
+        22.0 * MM * math.sin(20 * DEG),
+    )  # shoulder pivot [MODEL §2]
+    P8: tuple[float, float] = (
+        22.0 * MM * math.sin(25 * DEG),
+        22.0 * MM * math.cos(25 * DEG),
+    )  # rocker pivot [MODEL §2]
+    offset_x: float = -42.0 * MM  # body-x position of the KS plane [MODEL §2]
+    newton_tol: float = 1e-12  # closure residual target of the Newton solve, m [ours]
+    newton_max_iter: int = 30  # [ours]
+
+    def __post_init__(self) -> None:
+        _positive(
+            self, "L1", "L2a", "L2b", "L2c", "L3a", "L3b", "L3c", "L4", "L5a", "L5b", "L5c",
+            "L6", "L7a", "L7b", "newton_tol",
+        )  # fmt: skip
+        _finite(self, "alpha3", "L5d", "L7c", "P1", "P5", "P8", "offset_x")
+        _require(
+            isinstance(self.newton_max_iter, int) and self.newton_max_iter >= 1,
+            "LinkageParams.newton_max_iter",
+            self.newton_max_iter,
+            "an integer >= 1",
+        )
+
+    @property
+    def fdc_nominal(self) -> tuple[float, float, float, float]:
+        """(4,) nominal FDC lengths (L3b, L3c, L5a, L5b), m."""
+        return (self.L3b, self.L3c, self.L5a, self.L5b)
+
+
+# The verified FDC box, as multiples of the nominal lengths (L3b, L3c, L5a, L5b).
+# The lab's ranges [MODEL §3] were L3b [0.876, 3.0], L5a [0.876, 1.648], L5b [0.876, 1.166];
+# L3c had none (MODEL suggests about [0.876, 1.5]). Where a corner of the box failed to close
+# over a full crank cycle the range was shrunk [ours]; the sweep that chose these numbers is
+# `aerobat_gym.physics.linkage.verify_fdc_box`, its record is docs/fdc_box.md and the
+# evidence is tests/test_linkage.py::test_fdc_box_closes.
+# With the lab's lower bounds the corner (L3b, L3c, L5a, L5b) = (lo, lo, hi, hi) fails to close;
+# of the shrunk boxes tried, the one of largest volume raises the lower bounds of L3b to 0.95
+# and of L3c to 0.975 and keeps every other lab bound.
+VERIFIED_FDC_BOX_SCALE: tuple[tuple[float, float], ...] = (
+    (0.95, 3.0),  # L3b: lab [0.876, 3.0], lower bound raised [ours]
+    (0.975, 1.5),  # L3c: no published range; MODEL's [0.876, 1.5], lower bound raised [ours]
+    (0.876, 1.648),  # L5a: lab range [MODEL §3]
+    (0.876, 1.166),  # L5b: lab range [MODEL §3]
+)
+
+
+@dataclass(frozen=True)
+class FDCParams:
+    """FDC length actuators: range (as multiples of nominal) and PD gains [paper eq. 7].
+
+    Gains: critically damped, omega_n = sqrt(kp) = 200 rad/s, so a step settles to 2 % in about
+    5.8 / omega_n = 29 ms, inside MODEL §3's 20-50 ms [ours].
+    """
+
+    scale_min: tuple[float, float, float, float] = tuple(  # type: ignore[assignment]
+        s[0] for s in VERIFIED_FDC_BOX_SCALE
+    )
+    scale_max: tuple[float, float, float, float] = tuple(  # type: ignore[assignment]
+        s[1] for s in VERIFIED_FDC_BOX_SCALE
+    )
+    kp: float = 200.0**2  # Kp2, 1/s^2 [ours]
+    kd: float = 2.0 * 200.0  # Kd2, 1/s  (zeta = 1) [ours]
+    per_wing: bool = False  # False: both wings share 4 references (paper); True: 8 [MODEL §3]
+
+    def __post_init__(self) -> None:
+        _positive(self, "kp", "kd")
+        for name in ("scale_min", "scale_max"):
+            v = getattr(self, name)
+            _require(len(v) == 4, f"FDCParams.{name}", v, "4 values (L3b, L3c, L5a, L5b)")
+        for i, fdc in enumerate(FDC_NAMES):
+            lo, hi = self.scale_min[i], self.scale_max[i]
+            vlo, vhi = VERIFIED_FDC_BOX_SCALE[i]
+            _require(
+                math.isfinite(lo) and math.isfinite(hi) and 0 < lo < 1.0 < hi,
+                f"FDC range of {fdc} (multiples of nominal)",
+                (lo, hi),
+                "0 < min < 1 < max (the nominal length must lie inside)",
+            )
+            _require(
+                vlo - 1e-12 <= lo and hi <= vhi + 1e-12,
+                f"FDC range of {fdc} (multiples of nominal)",
+                (lo, hi),
+                f"within the verified box [{vlo}, {vhi}] where the linkage closes "
+                "(see docs/fdc_box.md)",
+            )
+
+
+@dataclass(frozen=True)
+class CrankParams:
+    """Crank speed loop u_g = Kd1 (omega_ref - theta1') [paper eq. 7, MODEL §4]."""
+
+    freq_hz: float = 10.0  # flapping frequency [paper §3.2]
+    kd: float = 400.0  # Kd1, 1/s, the lab's crank gain [MODEL §4]
+
+    def __post_init__(self) -> None:
+        _positive(self, "freq_hz", "kd")
+        _require(self.freq_hz <= 30.0, "CrankParams.freq_hz", self.freq_hz, "(0, 30] Hz")
+
+    @property
+    def omega_ref(self) -> float:
+        """Crank speed reference, rad/s."""
+        return 2.0 * math.pi * self.freq_hz
+
+
+@dataclass(frozen=True)
+class MassParams:
+    """Massed subsystem: body, and per wing a humerus and a radius [MODEL §5].
+
+    From the lab's 2020 simplified Aerobat model (total 20 g). Wing plates are thin plates in
+    the KS plane (their CoM at body x = offset_x) [ours: MODEL gives no chordwise CoM].
+    """
+
+    body_mass: float = 10e-3  # kg [MODEL §5]
+    body_radius: float = 25.0 * MM  # solid cylinder along body x [MODEL §5]
+    body_length: float = 100.0 * MM  # [MODEL §5]
+    humerus_mass: float = 1e-3  # kg [MODEL §5]
+    humerus_chord: float = 70.0 * MM  # plate extent along body x [MODEL §5]
+    humerus_span: float = 50.0 * MM  # plate extent along the humerus [MODEL §5]
+    humerus_com: float = 25.0 * MM  # CoM distance along the humerus from its root [MODEL §5]
+    radius_mass: float = 4e-3  # kg [MODEL §5]
+    radius_chord: float = 70.0 * MM  # [MODEL §5]
+    radius_span: float = 130.0 * MM  # [MODEL §5]
+    radius_com: float = 65.0 * MM  # CoM distance along the radius from the elbow [MODEL §5]
+    plate_thickness: float = 0.5 * MM  # [MODEL §5]
+
+    def __post_init__(self) -> None:
+        _positive(self, *[f.name for f in dataclasses.fields(self)])
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of body and both wings, kg."""
+        return self.body_mass + 2.0 * (self.humerus_mass + self.radius_mass)
+
+
+@dataclass(frozen=True)
+class CouplingParams:
+    """Spring-dampers between KS joints 4/10 and the same points on the massed links [MODEL §6].
+
+    F = k (p_KS - p_m) + c (v_KS - v_m) at each joint. Chosen [ours] so the massed wings track the
+    KS within about 2 deg RMS at 10 Hz, well damped, and stable at the default time step; the
+    tuning study is docs/coupling.md.
+    """
+
+    k_joint4: float = 2.0e4  # N/m [ours]
+    c_joint4: float = 4.0  # N s/m [ours]
+    k_joint10: float = 4.0e3  # N/m [ours]
+    c_joint10: float = 0.8  # N s/m [ours]
+    dampers: bool = True  # switch for property tests (energy conservation)
+
+    def __post_init__(self) -> None:
+        _positive(self, "k_joint4", "k_joint10")
+        for n in ("c_joint4", "c_joint10"):
+            v = getattr(self, n)
+            _require(math.isfinite(v) and v >= 0, f"CouplingParams.{n}", v, ">= 0")
+
+
+@dataclass(frozen=True)
+class AeroParams:
+    """Quasi-steady blade-element aerodynamics [paper eq. 5, MODEL §7].
+
+    Planform of the left wing as leading edge x_f and trailing edge x_r (body x measured from
+    the KS plane) against distance y along the segment's span, linearly interpolated.
+    """
+
+    rho: float = 1.225  # air density, kg/m^3 [MODEL §7]
+    n_strips_proximal: int = 2  # humerus strips per wing [MODEL §7]
+    n_strips_distal: int = 6  # radius strips per wing [MODEL §7]
+    proximal_y: tuple[float, ...] = (0.0, 50.0 * MM)  # [MODEL §7]
+    proximal_x_front: tuple[float, ...] = (63.5 * MM, 76.5 * MM)  # [MODEL §7]
+    proximal_x_rear: tuple[float, ...] = (-95.6 * MM, -111.0 * MM)  # [MODEL §7]
+    distal_y: tuple[float, ...] = (0.0, 8.5 * MM, 84.0 * MM, 132.0 * MM)  # [MODEL §7]
+    distal_x_front: tuple[float, ...] = (76.5 * MM, 80.7 * MM, 118.0 * MM, 101.0 * MM)
+    distal_x_rear: tuple[float, ...] = (-111.0 * MM, -115.0 * MM, 17.05 * MM, 101.0 * MM)
+    coefficient_scale: float = 1.0  # multiplies C_L and C_D (domain randomization) [ours]
+    enabled: bool = True  # switch for property tests
+
+    def __post_init__(self) -> None:
+        _positive(self, "rho", "coefficient_scale")
+        for n in ("n_strips_proximal", "n_strips_distal"):
+            v = getattr(self, n)
+            _require(isinstance(v, int) and 1 <= v <= 64, f"AeroParams.{n}", v, "integer 1..64")
+        for seg in ("proximal", "distal"):
+            ys = getattr(self, f"{seg}_y")
+            xf = getattr(self, f"{seg}_x_front")
+            xr = getattr(self, f"{seg}_x_rear")
+            _require(
+                len(ys) >= 2 and len(xf) == len(ys) and len(xr) == len(ys),
+                f"AeroParams.{seg} planform",
+                (ys, xf, xr),
+                "y, x_front, x_rear of equal length >= 2",
+            )
+            _require(
+                all(b > a for a, b in itertools.pairwise(ys)) and ys[0] == 0.0,
+                f"AeroParams.{seg}_y",
+                ys,
+                "strictly increasing, starting at 0",
+            )
+            _require(
+                all(f >= r for f, r in zip(xf, xr, strict=True)),
+                f"AeroParams.{seg} chord",
+                (xf, xr),
+                "x_front >= x_rear at every station (non-negative chord)",
+            )
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    """Gravity and the constant part of the wind [MODEL §1, §7]."""
+
+    gravity: float = 9.81  # m/s^2, along -z inertial [MODEL §1]
+    wind_world: tuple[float, float, float] = (0.0, 0.0, 0.0)  # constant wind, m/s, inertial
+
+    def __post_init__(self) -> None:
+        _finite(self, "wind_world")
+        _require(
+            math.isfinite(self.gravity) and self.gravity >= 0,
+            "WorldParams.gravity",
+            self.gravity,
+            ">= 0 (set 0 to switch gravity off)",
+        )
+        _require(len(self.wind_world) == 3, "WorldParams.wind_world", self.wind_world, "3 values")
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Numerical settings of the integrator [ours; the time-step study is docs/timestep.md]."""
+
+    dt: float = 5e-4  # physics step, s
+    max_speed: float = 50.0  # a body faster than this (m/s) is declared diverged
+    max_rate: float = 200.0  # a body rate above this (rad/s) is declared diverged
+
+    def __post_init__(self) -> None:
+        _positive(self, "dt", "max_speed", "max_rate")
+        _require(self.dt <= 5e-3, "SimParams.dt", self.dt, "(0, 5e-3] s")
+
+
+@dataclass(frozen=True)
+class AerobatParams:
+    """All parameters of the Aerobat model. See the module docstring for conventions."""
+
+    linkage: LinkageParams = field(default_factory=LinkageParams)
+    fdc: FDCParams = field(default_factory=FDCParams)
+    crank: CrankParams = field(default_factory=CrankParams)
+    mass: MassParams = field(default_factory=MassParams)
+    coupling: CouplingParams = field(default_factory=CouplingParams)
+    aero: AeroParams = field(default_factory=AeroParams)
+    world: WorldParams = field(default_factory=WorldParams)
+    sim: SimParams = field(default_factory=SimParams)
+
+    # derived values
+    @property
+    def fdc_min(self) -> tuple[float, float, float, float]:
+        """(4,) lower FDC lengths of the box, m."""
+        nom = self.linkage.fdc_nominal
+        return tuple(n * s for n, s in zip(nom, self.fdc.scale_min, strict=True))  # type: ignore[return-value]
+
+    @property
+    def fdc_max(self) -> tuple[float, float, float, float]:
+        """(4,) upper FDC lengths of the box, m."""
+        nom = self.linkage.fdc_nominal
+        return tuple(n * s for n, s in zip(nom, self.fdc.scale_max, strict=True))  # type: ignore[return-value]
+
+    @property
+    def num_fdc_refs(self) -> int:
+        """4 in symmetric mode, 8 in per-wing mode (left L3b..L5b, then right)."""
+        return 8 if self.fdc.per_wing else 4
+
+    # construction
+    def replace(self, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> AerobatParams:
+        """Return a copy with overrides applied.
+
+        Args:
+            overrides: mapping of dotted keys (``"aero.rho"``) or nested mappings
+                (``{"aero": {"rho": 1.0}}``) to values.
+            **kwargs: more overrides; ``section__field=value`` is read as ``section.field``.
+
+        Raises:
+            ParameterError: unknown section or field, or an invalid value.
+        """
+        flat: dict[str, Any] = {}
+        for src in (overrides or {}), {k.replace("__", "."): v for k, v in kwargs.items()}:
+            for key, value in src.items():
+                if isinstance(value, Mapping):
+                    for sub, subval in value.items():
+                        flat[f"{key}.{sub}"] = subval
+                else:
+                    flat[key] = value
+        sections: dict[str, dict[str, Any]] = {}
+        for key, value in flat.items():
+            parts = key.split(".")
+            if len(parts) != 2:
+                raise ParameterError(f"override key {key!r} must be 'section.field'")
+            sec, fld = parts
+            if sec not in _SECTIONS:
+                raise ParameterError(
+                    f"unknown parameter section {sec!r}; valid: {sorted(_SECTIONS)}"
+                )
+            names = {f.name for f in dataclasses.fields(_SECTIONS[sec])}
+            if fld not in names:
+                raise ParameterError(f"unknown parameter {key!r}; valid in {sec}: {sorted(names)}")
+            current = getattr(getattr(self, sec), fld)
+            if isinstance(current, tuple) and isinstance(value, list):
+                value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+            if (
+                isinstance(current, float)
+                and isinstance(value, int)
+                and not isinstance(value, bool)
+            ):
+                value = float(value)
+            sections.setdefault(sec, {})[fld] = value
+        new = {sec: dataclasses.replace(getattr(self, sec), **kv) for sec, kv in sections.items()}
+        return dataclasses.replace(self, **new)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> AerobatParams:
+        """Defaults overridden by a YAML file of ``section: {field: value}`` mappings.
+
+        Raises:
+            ParameterError: the file is missing, not valid YAML, not a mapping, or holds
+                unknown or invalid parameters.
+        """
+        import yaml
+
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ParameterError(f"cannot read parameter file {path}: {exc}") from exc
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ParameterError(f"parameter file {path} is not valid YAML: {exc}") from exc
+        if data is None:
+            data = {}
+        if not isinstance(data, Mapping):
+            raise ParameterError(
+                f"parameter file {path} must hold a mapping of sections, got {type(data).__name__}"
+            )
+        return cls().replace(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain-Python dict (YAML/JSON friendly)."""
+        return dataclasses.asdict(self)
+
+
+_SECTIONS: dict[str, type] = {
+    f.name: f.default_factory  # type: ignore[misc]
+    for f in dataclasses.fields(AerobatParams)
+}

@@ -1,0 +1,222 @@
+"""Parameters: defaults, validation with named fields, overrides and YAML files."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+import yaml
+
+from aerobat_gym.params import (
+    FDC_NAMES,
+    VERIFIED_FDC_BOX_SCALE,
+    AerobatParams,
+    AeroParams,
+    CouplingParams,
+    CrankParams,
+    FDCParams,
+    LinkageParams,
+    MassParams,
+    ParameterError,
+    SimParams,
+    WorldParams,
+)
+
+SECTIONS = (
+    LinkageParams,
+    FDCParams,
+    CrankParams,
+    MassParams,
+    CouplingParams,
+    AeroParams,
+    WorldParams,
+    SimParams,
+)
+
+
+def test_defaults_validate() -> None:
+    p = AerobatParams()
+    for cls in SECTIONS:
+        section = cls()
+        # re-running validation on the defaults must not raise
+        section.__post_init__()
+        assert dataclasses.replace(section) == section
+    assert p.fdc.scale_min == tuple(lo for lo, _ in VERIFIED_FDC_BOX_SCALE)
+    assert p.fdc.scale_max == tuple(hi for _, hi in VERIFIED_FDC_BOX_SCALE)
+    for lo, nom, hi in zip(p.fdc_min, p.linkage.fdc_nominal, p.fdc_max, strict=True):
+        assert 0 < lo < nom < hi
+    assert p.num_fdc_refs == 4
+    assert p.replace({"fdc.per_wing": True}).num_fdc_refs == 8
+
+
+def test_total_mass_is_20_grams() -> None:
+    assert AerobatParams().mass.total_mass == pytest.approx(0.020, abs=1e-15)
+
+
+def test_nominal_fdc_lengths_match_model() -> None:
+    lp = LinkageParams()
+    assert lp.fdc_nominal == pytest.approx((6.71e-3, 6.0e-3, 11.18e-3, 10.0e-3), abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("cls", "name"),
+    [
+        (LinkageParams, "L1"),
+        (LinkageParams, "L3b"),
+        (LinkageParams, "L5b"),
+        (LinkageParams, "L7a"),
+        (MassParams, "body_mass"),
+        (MassParams, "radius_mass"),
+        (MassParams, "humerus_span"),
+    ],
+)
+@pytest.mark.parametrize("bad", [-1e-3, 0.0, math.nan, math.inf])
+def test_bad_length_or_mass_names_the_field(cls: type, name: str, bad: float) -> None:
+    with pytest.raises(ParameterError, match=rf"{cls.__name__}\.{name}\b"):
+        cls(**{name: bad})
+
+
+def test_bad_value_through_replace_names_the_field() -> None:
+    with pytest.raises(ParameterError, match=r"MassParams\.humerus_mass"):
+        AerobatParams().replace({"mass.humerus_mass": -1e-3})
+    with pytest.raises(ParameterError, match=r"LinkageParams\.L4"):
+        AerobatParams().replace({"linkage.L4": math.nan})
+
+
+@pytest.mark.parametrize("i", range(4))
+def test_fdc_range_outside_verified_box_raises(i: int) -> None:
+    lo, hi = VERIFIED_FDC_BOX_SCALE[i]
+    below = list(FDCParams().scale_min)
+    below[i] = lo - 0.01
+    with pytest.raises(ParameterError, match=rf"{FDC_NAMES[i]}.*verified box"):
+        FDCParams(scale_min=tuple(below))
+    above = list(FDCParams().scale_max)
+    above[i] = hi + 0.01
+    with pytest.raises(ParameterError, match=rf"{FDC_NAMES[i]}.*verified box"):
+        FDCParams(scale_max=tuple(above))
+
+
+def test_fdc_range_inside_box_is_accepted() -> None:
+    f = FDCParams(scale_min=(0.99, 0.99, 0.99, 0.99), scale_max=(1.01, 1.01, 1.01, 1.01))
+    assert f.scale_min == (0.99,) * 4
+
+
+def test_fdc_range_must_contain_nominal_and_have_four_values() -> None:
+    with pytest.raises(ParameterError, match="nominal length must lie inside"):
+        FDCParams(scale_min=(1.05, 0.975, 0.876, 0.876))
+    with pytest.raises(ParameterError, match="4 values"):
+        FDCParams(scale_min=(0.95, 0.975, 0.876))
+
+
+def test_replace_with_dotted_keys() -> None:
+    p = AerobatParams()
+    p2 = p.replace({"crank.freq_hz": 8.0, "aero.rho": 1.0})
+    assert p2.crank.freq_hz == 8.0
+    assert p2.crank.omega_ref == pytest.approx(2 * math.pi * 8.0)
+    assert p2.aero.rho == 1.0
+    # the original is untouched and the other sections are shared unchanged
+    assert p.crank.freq_hz == 10.0
+    assert p.aero.rho == 1.225
+    assert p2.linkage == p.linkage
+
+
+def test_replace_with_nested_mapping_and_kwargs() -> None:
+    p = AerobatParams().replace(
+        {"mass": {"body_mass": 0.012, "radius_mass": 3e-3}}, world__wind_world=[1, 0, 0]
+    )
+    assert p.mass.body_mass == 0.012
+    assert p.mass.radius_mass == 3e-3
+    assert p.mass.total_mass == pytest.approx(0.012 + 2 * (1e-3 + 3e-3))
+    # a YAML-style list becomes the field's tuple type
+    assert p.world.wind_world == (1, 0, 0)
+    assert isinstance(p.world.wind_world, tuple)
+
+
+def test_replace_converts_int_to_float() -> None:
+    p = AerobatParams().replace({"crank.freq_hz": 8})
+    assert isinstance(p.crank.freq_hz, float)
+    # integer fields stay integers
+    assert AerobatParams().replace({"aero.n_strips_distal": 12}).aero.n_strips_distal == 12
+
+
+def test_replace_unknown_section_or_field_raises() -> None:
+    p = AerobatParams()
+    with pytest.raises(ParameterError, match="unknown parameter section 'wings'"):
+        p.replace({"wings.span": 1.0})
+    with pytest.raises(ParameterError, match=r"unknown parameter 'aero\.density'"):
+        p.replace({"aero.density": 1.0})
+    with pytest.raises(ParameterError, match=r"section\.field"):
+        p.replace({"rho": 1.0})
+    with pytest.raises(ParameterError, match=r"section\.field"):
+        p.replace({"aero.rho.value": 1.0})
+
+
+def _plain(obj):
+    """to_dict() output with tuples as lists (as a user would write YAML)."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+def test_from_yaml_round_trip(tmp_path) -> None:
+    p = AerobatParams().replace(
+        {
+            "crank.freq_hz": 8.5,
+            "aero.n_strips_distal": 10,
+            "world.wind_world": (0.5, -0.25, 0.0),
+            "fdc.scale_max": (2.0, 1.2, 1.5, 1.1),
+            "coupling.dampers": False,
+        }
+    )
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(_plain(p.to_dict())))
+    assert AerobatParams.from_yaml(path) == p
+    assert AerobatParams.from_yaml(str(path)) == p
+    # the defaults survive a round trip too
+    path.write_text(yaml.safe_dump(_plain(AerobatParams().to_dict())))
+    assert AerobatParams.from_yaml(path) == AerobatParams()
+
+
+def test_from_yaml_partial_and_empty(tmp_path) -> None:
+    path = tmp_path / "partial.yaml"
+    path.write_text("crank:\n  freq_hz: 12\nsim:\n  dt: 2.5e-4\n")
+    p = AerobatParams.from_yaml(path)
+    assert p.crank.freq_hz == 12.0
+    assert p.sim.dt == 2.5e-4
+    assert p.mass == AerobatParams().mass
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert AerobatParams.from_yaml(empty) == AerobatParams()
+
+
+def test_from_yaml_corrupt_raises_with_path(tmp_path) -> None:
+    path = tmp_path / "corrupt.yaml"
+    path.write_text("crank: {freq_hz: [8.0\n  : : :\n")
+    with pytest.raises(ParameterError, match="not valid YAML") as exc:
+        AerobatParams.from_yaml(path)
+    assert str(path) in str(exc.value)
+
+
+def test_from_yaml_non_mapping_raises_with_path(tmp_path) -> None:
+    path = tmp_path / "list.yaml"
+    path.write_text("- 1\n- 2\n")
+    with pytest.raises(ParameterError, match="must hold a mapping") as exc:
+        AerobatParams.from_yaml(path)
+    assert str(path) in str(exc.value)
+
+
+def test_from_yaml_invalid_value_raises(tmp_path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text("mass:\n  body_mass: -0.01\n")
+    with pytest.raises(ParameterError, match=r"MassParams\.body_mass"):
+        AerobatParams.from_yaml(path)
+
+
+def test_from_yaml_missing_file_raises(tmp_path) -> None:
+    path = tmp_path / "does_not_exist.yaml"
+    with pytest.raises(ParameterError, match="cannot read parameter file") as exc:
+        AerobatParams.from_yaml(path)
+    assert str(path) in str(exc.value)
