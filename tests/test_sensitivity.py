@@ -1,0 +1,109 @@
+"""The FDC sensitivity study (paper Fig. 2D): physics properties of its result and its CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aerobat_gym.params import FDC_NAMES, AerobatParams
+from aerobat_gym.studies.sensitivity import EXIT_REFUSED, OUTPUT_FILES, run_sensitivity
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def result():
+    return run_sensitivity(num_levels=3, num_points=90)
+
+
+def test_sweeps_span_the_verified_range(result) -> None:
+    p = AerobatParams()
+    for i, fdc in enumerate(FDC_NAMES):
+        sweep = result.sweeps[fdc]
+        assert len(sweep) == 3
+        assert sweep[0].fdc_lengths[i] == pytest.approx(p.fdc_min[i], abs=1e-15)
+        assert sweep[-1].fdc_lengths[i] == pytest.approx(p.fdc_max[i], abs=1e-15)
+        others = np.delete(np.array(p.linkage.fdc_nominal), i)
+        for lv in sweep:
+            np.testing.assert_array_equal(np.delete(lv.fdc_lengths, i), others)
+
+
+@pytest.mark.parametrize("fdc", ["L5a", "L5b"])
+def test_rocker_fdcs_move_only_the_radius(result, fdc: str) -> None:
+    # MODEL §3: like the paper's l8b/l10b, the rocker FDCs leave the humerus path untouched.
+    nom = result.nominal
+    for lv in (result.sweeps[fdc][0], result.sweeps[fdc][-1]):
+        assert abs(lv.humerus_amplitude_deg - nom.humerus_amplitude_deg) < 1e-9
+        assert abs(lv.radius_amplitude_deg - nom.radius_amplitude_deg) > 0.1
+    assert abs(result.slopes[fdc]["humerus_amplitude_deg"]) < 1e-6
+    np.testing.assert_allclose(result.sweeps[fdc][-1].elbow_ks, nom.elbow_ks, atol=1e-12)
+
+
+@pytest.mark.parametrize("fdc", ["L3b", "L3c"])
+def test_humerus_fdcs_move_the_humerus(result, fdc: str) -> None:
+    nom = result.nominal
+    assert abs(result.sweeps[fdc][-1].humerus_amplitude_deg - nom.humerus_amplitude_deg) > 1.0
+
+
+def test_nominal_mean_lift_matches_model_estimate(result) -> None:
+    # MODEL §5: a rough quasi-steady estimate of the hover cycle-mean lift is about 0.22 N.
+    assert result.nominal.mean_lift == pytest.approx(0.22, rel=0.10)
+
+
+def test_mirror_symmetric_wings_give_no_side_force_roll_or_yaw(result) -> None:
+    for lv in [result.nominal, *(lv for s in result.sweeps.values() for lv in s)]:
+        assert abs(lv.mean_force_world[1]) < 1e-12
+        assert abs(lv.mean_moment_body[0]) < 1e-12
+        assert abs(lv.mean_moment_body[2]) < 1e-12
+
+
+def test_pitch_moment_sign_is_nose_up_positive(result) -> None:
+    lv = result.nominal
+    assert lv.mean_pitch_moment_up == -lv.mean_moment_body[1]
+
+
+def run_module(module: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", module, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def test_cli_writes_outputs_and_refuses_to_overwrite(tmp_path: Path) -> None:
+    out = tmp_path / "study"
+    args = ("--out", str(out), "--levels", "3", "--points", "90")
+    first = run_module("aerobat_gym.studies.sensitivity", *args)
+    assert first.returncode == 0, first.stderr
+    for name in OUTPUT_FILES:
+        assert (out / name).stat().st_size > 0, name
+        assert str(out / name) in first.stdout
+    for png in ("sensitivity_paths.png", "sensitivity_metrics.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    data = json.loads((out / "sensitivity.json").read_text())
+    assert data["fdc_names"] == list(FDC_NAMES)
+    assert "| L5b | max |" in (out / "sensitivity.md").read_text()
+    before = (out / "sensitivity.json").read_bytes()
+
+    second = run_module("aerobat_gym.studies.sensitivity", *args)
+    assert second.returncode == EXIT_REFUSED
+    assert str(out) in second.stderr and "--force" in second.stderr
+    assert (out / "sensitivity.json").read_bytes() == before
+
+    forced = run_module("aerobat_gym.studies.sensitivity", *args, "--force")
+    assert forced.returncode == 0, forced.stderr
+
+
+def test_main_job_runs_the_study(tmp_path: Path) -> None:
+    out = tmp_path / "main"
+    done = run_module("aerobat_gym.main", "--out", str(out), "--levels", "2", "--points", "60")
+    assert done.returncode == 0, done.stderr
+    for name in OUTPUT_FILES:
+        assert (out / name).exists(), name
