@@ -5,5 +5,6 @@ tests/test_layering.py).
 """
 
 from aerobat_gym.physics.linkage import LinkageError, solve_cycle, solve_linkage
+from aerobat_gym.physics.simulator import InitialStateNoise, Simulator
 
-__all__ = ["LinkageError", "solve_cycle", "solve_linkage"]
+__all__ = ["InitialStateNoise", "LinkageError", "Simulator", "solve_cycle", "solve_linkage"]

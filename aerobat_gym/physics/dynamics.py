@@ -1,0 +1,503 @@
+"""The massed 10-DOF subsystem: body on SO(3) plus humerus and radius of each wing [paper eq. 4].
+
+Generalized speeds (10,)  u = [v_world (3), th_hL', th_rL', th_hR', th_rR', omega_body (3)]
+with v_world the body-CoM velocity (world coordinates) and omega_body the body angular velocity
+(body coordinates); configuration (p_world, th (4), R_world_body).
+
+Derivation (Kane's method, equivalent to the Euler-Lagrange / Lee-Leok-McClamroch SO(3) form
+for these quasi-velocities): for every rigid body i with mass m_i, inertia I_i (body coords),
+CoM velocity v_i = A_i u + v_i^rheo and angular velocity w_i = W_i u (body coordinates),
+
+    sum_i A_i^T (F_i - m_i a_i) + W_i^T (T_i - I_i alpha_i - w_i x I_i w_i) + Q_ext = 0,
+
+with a_i = A_i u' + (bias), alpha_i = W_i u' + (bias). Hence M(q) u' = f(q, u) with the
+mass matrix M = sum_i m_i A_i^T A_i + W_i^T I_i W_i (symmetric positive definite) and the
+bias, gravity, spring-damper (MODEL §6) and aerodynamic (MODEL §7) terms in f. Forces act by
+virtual work: a force F (body coordinates) at a point r on link i adds A_r^T F.
+
+Each wing link turns about an axis parallel to body x (side s = +1 left, -1 right): its angular
+velocity is omega_body + s e_x th', its points live in the KS plane at body x = offset_x, with KS
+coordinates (p1, p2) -> body (offset_x + chordwise, s p1, p2). L3c (an FDC) moves the elbow, so
+radius points have a rheonomic velocity R(th_h)[sin a3, cos a3] L3c'.
+
+The spring-dampers at KS joints 4 and 10 act between the KS joint and the same point of the
+massed link, with the reaction on the body at that point: the net generalized force lies only on
+the wing coordinates, (d p_m / d th)^T F, and internal forces cancel.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from aerobat_gym.params import AerobatParams
+from aerobat_gym.physics.aero import aero_wing
+from aerobat_gym.physics.linkage import (
+    G_ALPHA3,
+    G_L3A,
+    G_L7B,
+    G_L7C,
+    G_OFFSET_X,
+    G_P5X,
+    G_P5Y,
+)
+
+# mass/coupling property vector
+(MP_MB, MP_IBX, MP_IBY, MP_IBZ, MP_MH, MP_IHX, MP_IHS, MP_IHN, MP_AHX, MP_AHY,
+ MP_MR, MP_IRX, MP_IRS, MP_IRN, MP_RCOM, MP_K4, MP_C4, MP_K10, MP_C10, MP_G,
+ MP_RHO, MP_CSCALE, MP_AERO_ON) = range(23)  # fmt: skip
+MP_SIZE = 23
+
+#: index of the first wing coordinate of the left and right wing in u
+WING_COL = (3, 5)
+NU = 10
+
+
+def pack_mass_properties(p: AerobatParams) -> np.ndarray:
+    """(MP_SIZE,) float64 vector of masses, inertias (principal, link frames), springs, switches."""
+    m = p.mass
+    mp = np.zeros(MP_SIZE)
+    mb, a, L = m.body_mass, m.body_radius, m.body_length
+    mp[MP_MB] = mb
+    mp[MP_IBX] = 0.5 * mb * a * a  # solid cylinder about its axis
+    mp[MP_IBY] = mp[MP_IBZ] = mb * (3 * a * a + L * L) / 12.0
+    t = m.plate_thickness
+
+    def plate(mass, chord, span):
+        # thin plate: chord along body x, span along the link, thickness along the normal
+        return (
+            mass * (span**2 + t**2) / 12.0,  # about body x (through the CoM)
+            mass * (chord**2 + t**2) / 12.0,  # about the span axis
+            mass * (chord**2 + span**2) / 12.0,  # about the plate normal
+        )
+
+    mp[MP_MH] = m.humerus_mass
+    mp[MP_IHX], mp[MP_IHS], mp[MP_IHN] = plate(m.humerus_mass, m.humerus_chord, m.humerus_span)
+    lp = p.linkage
+    # humerus CoM in the humerus frame (KS plane, relative to P5): mid-span of the proximal
+    # membrane at nominal L3c; the link's mass does not move with the FDC [ours]
+    mp[MP_AHX] = m.humerus_com + lp.L3c * math.sin(lp.alpha3)
+    mp[MP_AHY] = lp.L3c * math.cos(lp.alpha3)
+    mp[MP_MR] = m.radius_mass
+    mp[MP_IRX], mp[MP_IRS], mp[MP_IRN] = plate(m.radius_mass, m.radius_chord, m.radius_span)
+    mp[MP_RCOM] = m.radius_com
+    c = p.coupling
+    mp[MP_K4], mp[MP_K10] = c.k_joint4, c.k_joint10
+    mp[MP_C4] = c.c_joint4 if c.dampers else 0.0
+    mp[MP_C10] = c.c_joint10 if c.dampers else 0.0
+    mp[MP_G] = p.world.gravity
+    mp[MP_RHO] = p.aero.rho
+    mp[MP_CSCALE] = p.aero.coefficient_scale
+    mp[MP_AERO_ON] = 1.0 if p.aero.enabled else 0.0
+    return mp
+
+
+@njit(cache=True, inline="always")
+def _link_inertia_body(Ix, Is, In, side, th, out):
+    """Inertia (3, 3) in body coordinates of a link at KS angle th (principal moments given)."""
+    c = math.cos(th)
+    s = math.sin(th)
+    out[0, 0] = Ix
+    out[0, 1] = out[0, 2] = out[1, 0] = out[2, 0] = 0.0
+    out[1, 1] = Is * c * c + In * s * s
+    out[2, 2] = Is * s * s + In * c * c
+    out[1, 2] = out[2, 1] = side * c * s * (Is - In)
+
+
+@njit(cache=True)
+def wing_links(side, th_h, th_r, w_h, w_r, l3c, l3cd, l3cdd, g, mp, out):
+    """Kinematics of the two massed links of one wing, in the KS plane.
+
+    Fills out (2, 10): per link (0 humerus, 1 radius) the CoM (p1, p2) [0:2], d/d th_h [2:4],
+    d/d th_r [4:6], CoM rate [6:8] and the velocity-quadratic CoM acceleration [8:10] (all
+    KS-plane components, m, m/s, m/s^2).
+    """
+    s3 = math.sin(g[G_ALPHA3])
+    c3 = math.cos(g[G_ALPHA3])
+    ch = math.cos(th_h)
+    sh = math.sin(th_h)
+    # humerus CoM: P5 + R(th_h) a_h
+    hx = ch * mp[MP_AHX] - sh * mp[MP_AHY]
+    hy = sh * mp[MP_AHX] + ch * mp[MP_AHY]
+    out[0, 0] = g[G_P5X] + hx
+    out[0, 1] = g[G_P5Y] + hy
+    out[0, 2], out[0, 3] = -hy, hx
+    out[0, 4] = out[0, 5] = 0.0
+    out[0, 6], out[0, 7] = -hy * w_h, hx * w_h
+    out[0, 8], out[0, 9] = -hx * w_h * w_h, -hy * w_h * w_h
+    # elbow E - P5 = R(th_h)[L3a + l3c s3, l3c c3]; dE/dl3c = R(th_h)[s3, c3]
+    ea = g[G_L3A] + l3c * s3
+    eb = l3c * c3
+    ex = ch * ea - sh * eb
+    ey = sh * ea + ch * eb
+    dlx = ch * s3 - sh * c3
+    dly = sh * s3 + ch * c3
+    rc = mp[MP_RCOM]
+    bx = rc * math.cos(th_r)
+    by = rc * math.sin(th_r)
+    out[1, 0] = g[G_P5X] + ex + bx
+    out[1, 1] = g[G_P5Y] + ey + by
+    out[1, 2], out[1, 3] = -ey, ex
+    out[1, 4], out[1, 5] = -by, bx
+    out[1, 6] = -ey * w_h - by * w_r + dlx * l3cd
+    out[1, 7] = ex * w_h + bx * w_r + dly * l3cd
+    # -(E-P5) w_h^2 - b w_r^2 + 2 J dE/dl3c w_h l3c' + dE/dl3c l3c''
+    out[1, 8] = -ex * w_h * w_h - bx * w_r * w_r - 2.0 * dly * w_h * l3cd + dlx * l3cdd
+    out[1, 9] = -ey * w_h * w_h - by * w_r * w_r + 2.0 * dlx * w_h * l3cd + dly * l3cdd
+
+
+@njit(cache=True)
+def spring_forces(side, th_h, th_r, w_h, w_r, ks, lens, lensd, g, mp, Qw, F_out):
+    """Spring-damper coupling at KS joints 4 and 10 for one wing [MODEL §6].
+
+    Args:
+        ks: (4,) KS humerus and radius angles th5, th6 (rad) and their rates (rad/s).
+        lens, lensd: (4,) FDC lengths (m) and rates (m/s) of this wing.
+        Qw: (2,) += generalized forces on th_h, th_r (N m).
+        F_out: (2, 2) KS-plane force on the massed link at joint 4 and joint 10 (N).
+
+    Returns the spring potential energy (J).
+    """
+    a3 = g[G_ALPHA3]
+    s3 = math.sin(a3)
+    c3 = math.cos(a3)
+    l3b, l3c = lens[0], lens[1]
+    d3b, d3c = lensd[0], lensd[1]
+    th5, th6, w5, w6 = ks[0], ks[1], ks[2], ks[3]
+    energy = 0.0
+    # joint 4: P5 + R(th - a3)[-l3b, l3c] on the humerus (KS) and on the massed humerus
+    for which in range(2):
+        th = th5 if which == 0 else th_h
+        w = w5 if which == 0 else w_h
+        c = math.cos(th - a3)
+        s = math.sin(th - a3)
+        px = -c * l3b - s * l3c
+        py = -s * l3b + c * l3c
+        vx = -py * w + (-c * d3b - s * d3c)
+        vy = px * w + (-s * d3b + c * d3c)
+        if which == 0:
+            kx, ky, kvx, kvy = px, py, vx, vy
+        else:
+            mx, my, mvx, mvy = px, py, vx, vy
+    fx = mp[MP_K4] * (kx - mx) + mp[MP_C4] * (kvx - mvx)
+    fy = mp[MP_K4] * (ky - my) + mp[MP_C4] * (kvy - mvy)
+    energy += 0.5 * mp[MP_K4] * ((kx - mx) ** 2 + (ky - my) ** 2)
+    Qw[0] += -my * fx + mx * fy
+    F_out[0, 0], F_out[0, 1] = fx, fy
+    # joint 10: E(th_h) + R(th_r)[L7b, L7c]; relative to P5
+    L7b = g[G_L7B]
+    L7c = g[G_L7C]
+    for which in range(2):
+        thh = th5 if which == 0 else th_h
+        thr = th6 if which == 0 else th_r
+        wh = w5 if which == 0 else w_h
+        wr = w6 if which == 0 else w_r
+        ch = math.cos(thh)
+        sh = math.sin(thh)
+        ea = g[G_L3A] + l3c * s3
+        eb = l3c * c3
+        ex = ch * ea - sh * eb
+        ey = sh * ea + ch * eb
+        cr = math.cos(thr)
+        sr = math.sin(thr)
+        bx = cr * L7b - sr * L7c
+        by = sr * L7b + cr * L7c
+        vx = -ey * wh - by * wr + (ch * s3 - sh * c3) * d3c
+        vy = ex * wh + bx * wr + (sh * s3 + ch * c3) * d3c
+        if which == 0:
+            kx, ky, kvx, kvy = ex + bx, ey + by, vx, vy
+        else:
+            mx, my, mvx, mvy = ex + bx, ey + by, vx, vy
+            mex, mey, mbx, mby = ex, ey, bx, by
+    fx = mp[MP_K10] * (kx - mx) + mp[MP_C10] * (kvx - mvx)
+    fy = mp[MP_K10] * (ky - my) + mp[MP_C10] * (kvy - mvy)
+    energy += 0.5 * mp[MP_K10] * ((kx - mx) ** 2 + (ky - my) ** 2)
+    Qw[0] += -mey * fx + mex * fy
+    Qw[1] += -mby * fx + mbx * fy
+    F_out[1, 0], F_out[1, 1] = fx, fy
+    _ = side
+    return energy
+
+
+@njit(cache=True)
+def cholesky_solve(M, b, x):
+    """Solve M x = b for symmetric positive definite M (n, n) in place (M is overwritten by its
+    Cholesky factor). Returns False if M is not positive definite."""
+    n = b.shape[0]
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        if d <= 0.0:
+            return False
+        d = math.sqrt(d)
+        M[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= M[i, k] * M[j, k]
+            M[i, j] = acc * inv
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= M[i, k] * x[k]
+        x[i] = acc / M[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, n):
+            acc -= M[k, i] * x[k]
+        x[i] = acc / M[i, i]
+    return True
+
+
+@njit(cache=True)
+def assemble(
+    v_world, th, thd, R, omega, ks, lens, lensd, lensdd, wind_world, g, mp, strips, M, f, ws_links,
+    ws_A, ws_I, aero_F, aero_r, aero_alpha, Qa, spring_F,
+):  # fmt: skip
+    """Mass matrix M (10, 10) and right-hand side f (10,) of M u' = f.
+
+    Args:
+        v_world (3,), th (4,), thd (4,), R (3, 3), omega (3,): massed state.
+        ks: (2, 4) per wing (left, right) the KS th5, th6 and their rates.
+        lens, lensd, lensdd: (2, 4) per wing the FDC lengths, rates, accelerations.
+        wind_world: (3,) wind, m/s.
+        g, mp, strips: packed geometry, mass properties, strip table.
+        ws_*: scratch arrays; aero_F, aero_r (2, n, 3), aero_alpha (2, n), Qa (10,),
+            spring_F (2, 2, 2) receive the aerodynamic and spring loads.
+
+    Returns the spring potential energy, J.
+    """
+    M[:, :] = 0.0
+    f[:] = 0.0
+    x0 = g[G_OFFSET_X]
+    grav = mp[MP_G]
+    # body: A = [R^T, 0, 0], W = [0, 0, I]
+    mb = mp[MP_MB]
+    for i in range(3):
+        M[i, i] += mb
+    M[7, 7] += mp[MP_IBX]
+    M[8, 8] += mp[MP_IBY]
+    M[9, 9] += mp[MP_IBZ]
+    f[2] += -mb * grav
+    # gyroscopic term of the body
+    Iw0 = mp[MP_IBX] * omega[0]
+    Iw1 = mp[MP_IBY] * omega[1]
+    Iw2 = mp[MP_IBZ] * omega[2]
+    f[7] -= omega[1] * Iw2 - omega[2] * Iw1
+    f[8] -= omega[2] * Iw0 - omega[0] * Iw2
+    f[9] -= omega[0] * Iw1 - omega[1] * Iw0
+    # gravity in body coordinates
+    gb0 = -grav * R[2, 0]
+    gb1 = -grav * R[2, 1]
+    gb2 = -grav * R[2, 2]
+    A = ws_A
+    Ib = ws_I
+    for w in range(2):
+        side = 1.0 if w == 0 else -1.0
+        jh = WING_COL[w]
+        th_h = th[2 * w]
+        th_r = th[2 * w + 1]
+        w_h = thd[2 * w]
+        w_r = thd[2 * w + 1]
+        wing_links(side, th_h, th_r, w_h, w_r, lens[w, 1], lensd[w, 1], lensdd[w, 1], g, mp,
+                   ws_links)  # fmt: skip
+        for link in range(2):
+            if link == 0:
+                m = mp[MP_MH]
+                _link_inertia_body(mp[MP_IHX], mp[MP_IHS], mp[MP_IHN], side, th_h, Ib)
+                jown = jh
+                wj = w_h
+            else:
+                m = mp[MP_MR]
+                _link_inertia_body(mp[MP_IRX], mp[MP_IRS], mp[MP_IRN], side, th_r, Ib)
+                jown = jh + 1
+                wj = w_r
+            L = ws_links[link]
+            rx = x0
+            ry = side * L[0]
+            rz = L[1]
+            # body-frame rate of r and its velocity-quadratic acceleration
+            rdx = 0.0
+            rdy = side * L[6]
+            rdz = L[7]
+            bx = 0.0
+            by = side * L[8]
+            bz = L[9]
+            # A (3, 10): [R^T | d r/d th | -[r]x]
+            A[:, :] = 0.0
+            for i in range(3):
+                for j in range(3):
+                    A[i, j] = R[j, i]
+            A[1, jh] = side * L[2]
+            A[2, jh] = L[3]
+            A[1, jh + 1] = side * L[4]
+            A[2, jh + 1] = L[5]
+            A[0, 8] = rz
+            A[0, 9] = -ry
+            A[1, 7] = -rz
+            A[1, 9] = rx
+            A[2, 7] = ry
+            A[2, 8] = -rx
+            # M += m A^T A over the 8 non-zero columns of A (upper triangle)
+            cols = (0, 1, 2, jh, jh + 1, 7, 8, 9)
+            for ia in range(8):
+                a = cols[ia]
+                for ib in range(ia, 8):
+                    b = cols[ib]
+                    M[a, b] += m * (A[0, a] * A[0, b] + A[1, a] * A[1, b] + A[2, a] * A[2, b])
+            # angular part: W has I3 at columns 7..9 and side e_x at the link's own column
+            # M += W^T I W
+            for a in range(3):
+                for b in range(a, 3):
+                    M[7 + a, 7 + b] += Ib[a, b]
+            # own column: (s e_x)^T I (s e_x) = Ixx; cross with omega: s I[0, :]
+            M[jown, jown] += Ib[0, 0]
+            for a in range(3):
+                M[jown, 7 + a] += side * Ib[a, 0]  # upper triangle (jown < 7)
+            # bias acceleration of the CoM (body coords):
+            # omega x (omega x r) + 2 omega x r_dot + b
+            wxr0 = omega[1] * rz - omega[2] * ry
+            wxr1 = omega[2] * rx - omega[0] * rz
+            wxr2 = omega[0] * ry - omega[1] * rx
+            ab0 = omega[1] * wxr2 - omega[2] * wxr1 + 2.0 * (omega[1] * rdz - omega[2] * rdy) + bx
+            ab1 = omega[2] * wxr0 - omega[0] * wxr2 + 2.0 * (omega[2] * rdx - omega[0] * rdz) + by
+            ab2 = omega[0] * wxr1 - omega[1] * wxr0 + 2.0 * (omega[0] * rdy - omega[1] * rdx) + bz
+            # applied minus inertial bias force, body coords
+            F0 = m * (gb0 - ab0)
+            F1 = m * (gb1 - ab1)
+            F2 = m * (gb2 - ab2)
+            for ia in range(8):
+                a = cols[ia]
+                f[a] += A[0, a] * F0 + A[1, a] * F1 + A[2, a] * F2
+            # angular: w_i = omega + s e_x wj; bias alpha = omega x (s e_x wj) = s wj (0, w2, -w1)
+            wi0 = omega[0] + side * wj
+            wi1 = omega[1]
+            wi2 = omega[2]
+            al0 = 0.0
+            al1 = side * wj * omega[2]
+            al2 = -side * wj * omega[1]
+            Iw0 = Ib[0, 0] * wi0 + Ib[0, 1] * wi1 + Ib[0, 2] * wi2
+            Iw1 = Ib[1, 0] * wi0 + Ib[1, 1] * wi1 + Ib[1, 2] * wi2
+            Iw2 = Ib[2, 0] * wi0 + Ib[2, 1] * wi1 + Ib[2, 2] * wi2
+            T0 = -(Ib[0, 1] * al1 + Ib[0, 2] * al2) - (wi1 * Iw2 - wi2 * Iw1)
+            T1 = -(Ib[1, 1] * al1 + Ib[1, 2] * al2) - (wi2 * Iw0 - wi0 * Iw2)
+            T2 = -(Ib[2, 1] * al1 + Ib[2, 2] * al2) - (wi0 * Iw1 - wi1 * Iw0)
+            _ = al0
+            f[7] += T0
+            f[8] += T1
+            f[9] += T2
+            f[jown] += side * T0
+    # spring-dampers: generalized forces on the wing coordinates only
+    energy = 0.0
+    Qs = ws_I[0, 0:2]
+    for w in range(2):
+        side = 1.0 if w == 0 else -1.0
+        jh = WING_COL[w]
+        Qs[0] = 0.0
+        Qs[1] = 0.0
+        energy += spring_forces(side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1],
+                                ks[w], lens[w], lensd[w], g, mp, Qs, spring_F[w])  # fmt: skip
+        f[jh] += Qs[0]
+        f[jh + 1] += Qs[1]
+    Qa[:] = 0.0
+    if mp[MP_AERO_ON] != 0.0:
+        v_body = ws_I[1]
+        wind_body = ws_I[2]
+        for i in range(3):
+            v_body[i] = R[0, i] * v_world[0] + R[1, i] * v_world[1] + R[2, i] * v_world[2]
+            wind_body[i] = (
+                R[0, i] * wind_world[0] + R[1, i] * wind_world[1] + R[2, i] * wind_world[2]
+            )
+        for w in range(2):
+            side = 1.0 if w == 0 else -1.0
+            aero_wing(side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], lens[w, 1],
+                      lensd[w, 1], v_body, omega, wind_body, g, strips, mp[MP_RHO],
+                      mp[MP_CSCALE], WING_COL[w], aero_F[w], aero_r[w], aero_alpha[w],
+                      Qa)  # fmt: skip
+        for i in range(3):
+            f[i] += R[i, 0] * Qa[0] + R[i, 1] * Qa[1] + R[i, 2] * Qa[2]
+        for j in range(3, 10):
+            f[j] += Qa[j]
+    # symmetrize
+    for a in range(NU):
+        for b in range(a + 1, NU):
+            M[b, a] = M[a, b]
+    return energy
+
+
+@njit(cache=True)
+def energetics(p_world, v_world, th, thd, R, omega, ks, lens, lensd, g, mp, out):
+    """Momenta and energies of the massed system, written to out (8,).
+
+    out[0:3] linear momentum (world, kg m/s); out[3:6] angular momentum about the system CoM
+    (world, kg m^2/s); out[6] kinetic energy (J); out[7] potential energy, gravity plus springs
+    (J). ``ks`` (2, 4) gives the KS angles and rates (for the springs).
+    """
+    x0 = g[G_OFFSET_X]
+    links = np.empty((2, 10))
+    Ib = np.empty((3, 3))
+    pos = np.empty((5, 3))
+    vel = np.empty((5, 3))
+    hw = np.empty((5, 3))  # R I w (world)
+    mass = np.empty(5)
+    kin = 0.0
+    grav = mp[MP_G]
+    # body
+    mass[0] = mp[MP_MB]
+    pos[0, :] = p_world
+    vel[0, :] = v_world
+    Iw = np.array([mp[MP_IBX] * omega[0], mp[MP_IBY] * omega[1], mp[MP_IBZ] * omega[2]])
+    hw[0, :] = R @ Iw
+    kin += 0.5 * (mass[0] * np.sum(v_world * v_world) + np.sum(omega * Iw))
+    k = 1
+    for w in range(2):
+        side = 1.0 if w == 0 else -1.0
+        wing_links(side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], lens[w, 1],
+                   lensd[w, 1], 0.0, g, mp, links)  # fmt: skip
+        for link in range(2):
+            if link == 0:
+                m = mp[MP_MH]
+                _link_inertia_body(mp[MP_IHX], mp[MP_IHS], mp[MP_IHN], side, th[2 * w], Ib)
+                wj = thd[2 * w]
+            else:
+                m = mp[MP_MR]
+                _link_inertia_body(mp[MP_IRX], mp[MP_IRS], mp[MP_IRN], side, th[2 * w + 1], Ib)
+                wj = thd[2 * w + 1]
+            L = links[link]
+            r = np.array([x0, side * L[0], L[1]])
+            rd = np.array([0.0, side * L[6], L[7]])
+            vb = np.cross(omega, r) + rd
+            wi = omega + np.array([side * wj, 0.0, 0.0])
+            mass[k] = m
+            pos[k, :] = p_world + R @ r
+            vel[k, :] = v_world + R @ vb
+            Iwi = Ib @ wi
+            hw[k, :] = R @ Iwi
+            kin += 0.5 * (m * np.sum(vel[k] * vel[k]) + np.sum(wi * Iwi))
+            k += 1
+    mtot = np.sum(mass)
+    xc = np.zeros(3)
+    for i in range(5):
+        xc += mass[i] * pos[i]
+    xc /= mtot
+    P = np.zeros(3)
+    L_ang = np.zeros(3)
+    pot = 0.0
+    for i in range(5):
+        P += mass[i] * vel[i]
+        L_ang += mass[i] * np.cross(pos[i] - xc, vel[i]) + hw[i]
+        pot += mass[i] * grav * pos[i, 2]
+    Qs = np.zeros(2)
+    Fs = np.empty((2, 2))
+    for w in range(2):
+        side = 1.0 if w == 0 else -1.0
+        pot += spring_forces(side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], ks[w],
+                             lens[w], lensd[w], g, mp, Qs, Fs)  # fmt: skip
+    out[0:3] = P
+    out[3:6] = L_ang
+    out[6] = kin
+    out[7] = pot

@@ -1,0 +1,350 @@
+"""Fixed-step integration of the full robot: RKMK4 on R^17 x SO(3), exact crank and FDC loops.
+
+One step of length h (a brax-like pipeline: kinematic inputs -> linkage -> aero + dynamics ->
+integrator):
+
+1. The crank loop theta1'' = Kd1 (omega_ref - theta1') and the FDC loops
+   l'' = Kp2 (l_ref - l) - Kd2 l' [paper eq. 7] are linear with the references held over the
+   step, so they are integrated exactly (closed form and a 2x2 transition matrix) at t + h/2
+   and t + h. FDC lengths meet hard stops at the verified box (they can only overshoot it).
+2. The KS is solved at those instants by Newton's method warm-started from the last solution,
+   its rates from the constraint Jacobian (:mod:`.linkage`).
+3. The massed state y = (p, v, th, th', omega) and R_world_body advance by the
+   Runge-Kutta-Munthe-Kaas method of order 4: R = R0 exp([Theta]x) with
+   Theta' = dexp^{-1}_{-Theta}(omega), so R stays on SO(3) to round-off (one polar re-projection
+   per step removes the drift).
+
+The per-robot state is one float64 vector (layout ``S_*``); :mod:`.simulator` owns it and
+exposes named quantities, so no caller indexes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from aerobat_gym.physics.dynamics import NU, assemble, cholesky_solve
+from aerobat_gym.physics.linkage import ks_newton, ks_velocity
+from aerobat_gym.physics.so3 import dexpinv_right, exp_so3, matmul3, reorthonormalize
+
+# state layout
+S_POS = 0  # (3,) body CoM position, world, m
+S_VEL = 3  # (3,) body CoM velocity, world, m/s
+S_TH = 6  # (4,) th_hL, th_rL, th_hR, th_rR, rad
+S_THD = 10  # (4,) their rates, rad/s
+S_OMEGA = 14  # (3,) body angular velocity, body coords, rad/s
+NY = 17  # vector part of the massed state: S_POS .. S_OMEGA
+S_R = 17  # (9,) R_world_body, row-major
+S_CRANK = 26  # theta1, rad (wrapped to [-pi, pi))
+S_CRANKD = 27  # theta1', rad/s
+S_FDC = 28  # (8,) FDC lengths, left wing L3b, L3c, L5a, L5b then right wing, m
+S_FDCD = 36  # (8,) their rates, m/s
+S_KSQ = 44  # (12,) KS dependent angles per wing (solver order), rad
+STATE_SIZE = 56
+
+# status codes
+OK, NON_FINITE, OVERSPEED, OVERRATE, LINKAGE_FAILED, NOT_SPD = 0, 1, 2, 3, 4, 5
+STATUS_REASONS = {
+    OK: "ok",
+    NON_FINITE: "non-finite state (NaN or inf)",
+    OVERSPEED: "body speed above SimParams.max_speed",
+    OVERRATE: "body angular rate above SimParams.max_rate",
+    LINKAGE_FAILED: "the KS linkage could not close",
+    NOT_SPD: "mass matrix not positive definite",
+}
+
+# constants vector
+K_DT, K_CRANK_KD, K_OMEGA_REF, K_FDC_KP, K_FDC_KD, K_TOL, K_MAXIT, K_VMAX, K_WMAX = range(9)
+# FDC transition matrices for h/2 and h (row-major 2x2 each)
+K_PHI_HALF = 9
+K_PHI_FULL = 13
+KIN_SIZE = 17
+
+
+def fdc_transition(kp: float, kd: float, tau: float) -> np.ndarray:
+    """(2, 2) transition matrix of x'' = -kp x - kd x' over tau seconds (x = l - l_ref)."""
+    from scipy.linalg import expm
+
+    return expm(np.array([[0.0, 1.0], [-kp, -kd]]) * tau)
+
+
+def pack_constants(dt, crank_kd, omega_ref, fdc_kp, fdc_kd, tol, max_iter, vmax, wmax):
+    """(KIN_SIZE,) constants of the step kernel."""
+    k = np.zeros(KIN_SIZE)
+    k[K_DT], k[K_CRANK_KD], k[K_OMEGA_REF] = dt, crank_kd, omega_ref
+    k[K_FDC_KP], k[K_FDC_KD], k[K_TOL], k[K_MAXIT] = fdc_kp, fdc_kd, tol, max_iter
+    k[K_VMAX], k[K_WMAX] = vmax, wmax
+    k[K_PHI_HALF : K_PHI_HALF + 4] = fdc_transition(fdc_kp, fdc_kd, 0.5 * dt).ravel()
+    k[K_PHI_FULL : K_PHI_FULL + 4] = fdc_transition(fdc_kp, fdc_kd, dt).ravel()
+    return k
+
+
+@njit(cache=True)
+def kinematic_inputs(stage, state, ref, kin, lo, hi, crank_out, lens, lensd, lensdd):
+    """Crank and FDC values at t (stage 0), t + h/2 (stage 1) or t + h (stage 2).
+
+    Args:
+        ref: (8,) FDC references (inside the box), m; lo, hi: (8,) box, m.
+        crank_out: (3,) receives theta1, theta1', theta1''.
+        lens, lensd, lensdd: (2, 4) receive per wing l (m), l' (m/s), l'' (m/s^2).
+    """
+    kd = kin[K_CRANK_KD]
+    wref = kin[K_OMEGA_REF]
+    tau = 0.0 if stage == 0 else (0.5 * kin[K_DT] if stage == 1 else kin[K_DT])
+    ex = math.exp(-kd * tau)
+    e0 = state[S_CRANKD] - wref
+    crank_out[0] = state[S_CRANK] + wref * tau + e0 * (1.0 - ex) / kd
+    crank_out[1] = wref + e0 * ex
+    crank_out[2] = -kd * e0 * ex
+    kp = kin[K_FDC_KP]
+    kdd = kin[K_FDC_KD]
+    base = K_PHI_HALF if stage == 1 else K_PHI_FULL
+    for j in range(8):
+        x0 = state[S_FDC + j] - ref[j]
+        v0 = state[S_FDCD + j]
+        if stage == 0:
+            x = x0
+            v = v0
+        else:
+            x = kin[base] * x0 + kin[base + 1] * v0
+            v = kin[base + 2] * x0 + kin[base + 3] * v0
+        acc = -kp * x - kdd * v
+        lval = ref[j] + x
+        if lval < lo[j]:  # hard stop
+            lval = lo[j]
+            v = max(v, 0.0)
+            acc = max(acc, 0.0)
+        elif lval > hi[j]:
+            lval = hi[j]
+            v = min(v, 0.0)
+            acc = min(acc, 0.0)
+        lens[j // 4, j % 4] = lval
+        lensd[j // 4, j % 4] = v
+        lensdd[j // 4, j % 4] = acc
+
+
+@njit(cache=True)
+def make_workspace(n_strips):
+    """Tuple of per-robot scratch arrays (allocated once per batch call, not per step)."""
+    return (
+        np.empty((NU, NU)),  # 0 M
+        np.empty(NU),  # 1 f
+        np.empty(NU),  # 2 u'
+        np.empty((2, 10)),  # 3 link kinematics
+        np.empty((3, NU)),  # 4 A
+        np.empty((3, 3)),  # 5 inertia scratch
+        np.empty((2, n_strips, 3)),  # 6 aero forces
+        np.empty((2, n_strips, 3)),  # 7 aero points
+        np.empty((2, n_strips)),  # 8 alpha
+        np.empty(NU),  # 9 Qa
+        np.empty((2, 2, 2)),  # 10 spring forces
+        np.empty(6),  # 11 ks residual
+        np.empty((6, 6)),  # 12 Jq
+        np.empty(6),  # 13 Jth1
+        np.empty((6, 4)),  # 14 Jl
+        np.empty(6),  # 15 dq / rhs
+    )
+
+
+@njit(cache=True)
+def solve_ks(crank, lens, lensd, qks, ks, kin, g, ws):
+    """Solve both wings' KS in place (qks (12,) warm start) and fill ks (2, 4) = th5, th6, th5',
+    th6' per wing. The right wing reuses the left solution when their FDC inputs are equal
+    (symmetric mode). Returns False if the linkage failed to close."""
+    tol = kin[K_TOL]
+    maxit = int(kin[K_MAXIT])
+    same = True
+    for j in range(4):
+        if lens[0, j] != lens[1, j] or lensd[0, j] != lensd[1, j]:
+            same = False
+    qd = ws[15]
+    for w in range(2):
+        q = qks[6 * w : 6 * w + 6]
+        if w == 1 and same:
+            q[:] = qks[0:6]
+            ks[1, :] = ks[0, :]
+            continue
+        res, _ = ks_newton(crank[0], lens[w], g, q, tol, maxit, ws[11], ws[12], ws[13], ws[14],
+                           qd)  # fmt: skip
+        if not res <= 1e3 * tol:
+            return False
+        ks_velocity(crank[0], q, lens[w], crank[1], lensd[w], g, ws[2][0:6], ws[12], ws[13],
+                    ws[14], qd)  # fmt: skip
+        ks[w, 0] = q[2]
+        ks[w, 1] = q[3]
+        ks[w, 2] = ws[2][2]
+        ks[w, 3] = ws[2][3]
+    return True
+
+
+@njit(cache=True)
+def derivative(y, R, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy):
+    """dy (17,) = d/dt of y = (p, v, th, th', omega) for the massed subsystem.
+
+    Returns False if the mass matrix is not positive definite (or not finite)."""
+    M = ws[0]
+    f = ws[1]
+    ud = ws[2]
+    assemble(y[3:6], y[6:10], y[10:14], R, y[14:17], ks, lens, lensd, lensdd, wind, g, mp,
+             strips, M, f, ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[9], ws[10])  # fmt: skip
+    if not cholesky_solve(M, f, ud):
+        return False
+    dy[0:3] = y[3:6]
+    dy[3:6] = ud[0:3]
+    dy[6:10] = y[10:14]
+    dy[10:14] = ud[3:7]
+    dy[14:17] = ud[7:10]
+    return True
+
+
+@njit(cache=True)
+def rk_step(state, ref, wind, kin, lo, hi, g, mp, strips, ws, sc):
+    """Advance one robot's state (STATE_SIZE,) by one step of kin[K_DT] seconds, in place.
+
+    ``sc`` is a tuple of stage scratch arrays from :func:`make_stage_scratch`. Returns a status
+    code (0 ok)."""
+    h = kin[K_DT]
+    (y0, yk, dy1, dy2, dy3, dy4, R0, Rk, Eh, theta, K1, K2, K3, K4, crank, lens, lensd, lensdd,
+     ks, rs, ks_cache) = sc  # fmt: skip
+    y0[:] = state[0:NY]
+    for i in range(3):
+        for j in range(3):
+            R0[i, j] = state[S_R + 3 * i + j]
+    qks = state[S_KSQ : S_KSQ + 12]
+    # stage 1 at t: within one batch call the state changes only here, so the KS solution of the
+    # previous step's last stage is reused (ks_cache[8] == 1 marks it valid; a new call's scratch
+    # starts invalid)
+    kinematic_inputs(0, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    if ks_cache[8] == 1.0:
+        for w in range(2):
+            for j in range(4):
+                ks[w, j] = ks_cache[4 * w + j]
+    elif not solve_ks(crank, lens, lensd, qks, ks, kin, g, ws):
+        return LINKAGE_FAILED
+    if not derivative(y0, R0, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy1):
+        return NOT_SPD
+    K1[:] = y0[14:17]
+    # stages 2 and 3 at t + h/2
+    kinematic_inputs(1, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    if not solve_ks(crank, lens, lensd, qks, ks, kin, g, ws):
+        return LINKAGE_FAILED
+    for i in range(NY):
+        yk[i] = y0[i] + 0.5 * h * dy1[i]
+    for i in range(3):
+        theta[i] = 0.5 * h * K1[i]
+    exp_so3(theta, Eh)
+    matmul3(R0, Eh, Rk)
+    if not derivative(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy2):
+        return NOT_SPD
+    dexpinv_right(theta, yk[14:17], K2)
+    for i in range(NY):
+        yk[i] = y0[i] + 0.5 * h * dy2[i]
+    for i in range(3):
+        theta[i] = 0.5 * h * K2[i]
+    exp_so3(theta, Eh)
+    matmul3(R0, Eh, Rk)
+    if not derivative(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy3):
+        return NOT_SPD
+    dexpinv_right(theta, yk[14:17], K3)
+    # stage 4 at t + h
+    kinematic_inputs(2, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    if not solve_ks(crank, lens, lensd, qks, ks, kin, g, ws):
+        return LINKAGE_FAILED
+    for i in range(NY):
+        yk[i] = y0[i] + h * dy3[i]
+    for i in range(3):
+        theta[i] = h * K3[i]
+    exp_so3(theta, Eh)
+    matmul3(R0, Eh, Rk)
+    if not derivative(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy4):
+        return NOT_SPD
+    dexpinv_right(theta, yk[14:17], K4)
+    # combine
+    for i in range(NY):
+        state[i] = y0[i] + h / 6.0 * (dy1[i] + 2.0 * dy2[i] + 2.0 * dy3[i] + dy4[i])
+    for i in range(3):
+        theta[i] = h / 6.0 * (K1[i] + 2.0 * K2[i] + 2.0 * K3[i] + K4[i])
+    exp_so3(theta, Eh)
+    matmul3(R0, Eh, Rk)
+    reorthonormalize(Rk, rs)
+    for i in range(3):
+        for j in range(3):
+            state[S_R + 3 * i + j] = Rk[i, j]
+    # independent coordinates at t + h (exact), KS solution at t + h is already in qks
+    th1 = crank[0]
+    if th1 >= math.pi:
+        th1 -= 2.0 * math.pi
+    state[S_CRANK] = th1
+    state[S_CRANKD] = crank[1]
+    for j in range(8):
+        state[S_FDC + j] = lens[j // 4, j % 4]
+        state[S_FDCD + j] = lensd[j // 4, j % 4]
+    for w in range(2):
+        for j in range(4):
+            ks_cache[4 * w + j] = ks[w, j]
+    ks_cache[8] = 1.0
+    # health checks
+    speed2 = 0.0
+    rate2 = 0.0
+    for i in range(STATE_SIZE):
+        if not math.isfinite(state[i]):
+            return NON_FINITE
+    for i in range(3):
+        speed2 += state[S_VEL + i] ** 2
+        rate2 += state[S_OMEGA + i] ** 2
+    if speed2 > kin[K_VMAX] ** 2:
+        return OVERSPEED
+    if rate2 > kin[K_WMAX] ** 2:
+        return OVERRATE
+    return OK
+
+
+@njit(cache=True)
+def make_stage_scratch():
+    """Tuple of the stage arrays :func:`rk_step` uses."""
+    return (
+        np.empty(NY), np.empty(NY), np.empty(NY), np.empty(NY), np.empty(NY), np.empty(NY),
+        np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3),
+        np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty((2, 4)), np.empty((2, 4)),
+        np.empty((2, 4)), np.empty((2, 4)), np.empty((2, 3, 3)), np.full(10, np.nan),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _run_one(states, refs, winds, n_steps, kin, lo, hi, g, mp, strips, status, i):
+    if status[i] != OK:
+        return
+    ws = make_workspace(strips.shape[0])
+    sc = make_stage_scratch()
+    st = states[i]
+    last_good = np.empty(st.shape[0])
+    for _ in range(n_steps):
+        last_good[:] = st
+        code = rk_step(st, refs[i], winds[i], kin[i], lo, hi, g, mp[i], strips, ws, sc)
+        if code != OK:
+            # a failed step may have written NaN or a half-solved KS: freeze the robot at its
+            # last healthy state, so the divergence is reported, not propagated
+            st[:] = last_good
+            status[i] = code
+            return
+
+
+@njit(cache=True)
+def run_serial(states, refs, winds, n_steps, kin, lo, hi, g, mp, strips, status):
+    """Advance every robot (rows of states (N, STATE_SIZE)) by n_steps, one after another.
+
+    refs (N, 8) FDC references inside the box (m), winds (N, 3) world wind (m/s), kin (N,
+    KIN_SIZE) step constants and mp (N, MP_SIZE) mass/coupling properties per robot (so a batch
+    can carry domain-randomized robots); status (N,) int64 codes: robots with a non-zero status
+    are frozen at their last healthy state."""
+    for i in range(states.shape[0]):
+        _run_one(states, refs, winds, n_steps, kin, lo, hi, g, mp, strips, status, i)
+
+
+@njit(cache=True, parallel=True)
+def run_parallel(states, refs, winds, n_steps, kin, lo, hi, g, mp, strips, status):
+    """As :func:`run_serial`, robots spread over the numba thread pool."""
+    for i in prange(states.shape[0]):
+        _run_one(states, refs, winds, n_steps, kin, lo, hi, g, mp, strips, status, i)

@@ -1,0 +1,443 @@
+"""Batched Aerobat simulator: N robots stepped in one compiled call.
+
+The simulator owns the packed per-robot state and exposes named quantities; callers never
+index raw state. Example:
+
+    >>> import numpy as np
+    >>> from aerobat_gym.physics import Simulator
+    >>> sim = Simulator(num_robots=2)
+    >>> sim.reset()
+    >>> sim.step(np.tile(sim.fdc_nominal, (2, 1)), 0.01)
+    >>> sim.pitch().shape
+    (2,)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerobat_gym.params import FDC_NAMES, AerobatParams
+from aerobat_gym.physics import integrate as it
+from aerobat_gym.physics.aero import strip_table
+from aerobat_gym.physics.dynamics import energetics, pack_mass_properties
+from aerobat_gym.physics.linkage import (
+    LinkageError,
+    ks_solve_cold,
+    ks_solve_position,
+    ks_solve_rates,
+    pack_geometry,
+)
+from aerobat_gym.physics.so3 import pitch_of, roll_of, rotation_from_euler, yaw_of
+
+
+@dataclass(frozen=True)
+class InitialStateNoise:
+    """Spread of the randomized initial state (uniform in +- the value), used by
+    :meth:`Simulator.reset` when a seed is given.
+
+    Attributes:
+        pitch, roll, yaw: attitude spread, rad.
+        omega: body-rate spread per axis, rad/s.
+        velocity: body-velocity spread per axis, m/s.
+        crank_phase: whether the initial crank angle is uniform on [-pi, pi).
+    """
+
+    pitch: float = math.radians(10.0)
+    roll: float = math.radians(5.0)
+    yaw: float = 0.0
+    omega: float = 0.5
+    velocity: float = 0.2
+    crank_phase: bool = True
+
+
+class Simulator:
+    """N Aerobat robots integrated with a fixed step (see :mod:`.integrate`).
+
+    Args:
+        params: model parameters (default :class:`~aerobat_gym.params.AerobatParams`).
+        num_robots: batch size N >= 1.
+        parallel: spread robots over threads (default: when N >= 8).
+
+    Documented initial state (:meth:`reset` without a seed): body CoM at the origin at rest,
+    level (pitch = roll = yaw = 0), crank at -90 deg already turning at omega_ref, FDCs at
+    their nominal lengths and at rest, massed wings on the KS with the KS rates.
+    """
+
+    def __init__(
+        self, params: AerobatParams | None = None, num_robots: int = 1, parallel: bool | None = None
+    ) -> None:
+        if not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
+            raise ValueError(f"num_robots must be an integer >= 1, got {num_robots!r}")
+        self.params = params or AerobatParams()
+        p = self.params
+        self.num_robots = int(num_robots)
+        self.parallel = (self.num_robots >= 8) if parallel is None else bool(parallel)
+        self.dt = p.sim.dt
+        self._g = pack_geometry(p.linkage)
+        self._strips = strip_table(p.aero)
+        self._mp = np.tile(pack_mass_properties(p), (self.num_robots, 1))
+        self._kin = np.tile(self._pack_kin(p), (self.num_robots, 1))
+        self.fdc_min = np.array(p.fdc_min)
+        self.fdc_max = np.array(p.fdc_max)
+        self.fdc_nominal = np.array(p.linkage.fdc_nominal)
+        self._lo8 = np.tile(self.fdc_min, 2)
+        self._hi8 = np.tile(self.fdc_max, 2)
+        self._state = np.zeros((self.num_robots, it.STATE_SIZE))
+        self._refs = np.tile(np.tile(self.fdc_nominal, 2), (self.num_robots, 1))
+        self._wind = np.tile(np.array(p.world.wind_world, dtype=float), (self.num_robots, 1))
+        self._status = np.zeros(self.num_robots, dtype=np.int64)
+        self.time = 0.0
+        self._steps = 0
+        self.reset()
+
+    # setup
+    @staticmethod
+    def _pack_kin(p: AerobatParams) -> np.ndarray:
+        return it.pack_constants(
+            p.sim.dt, p.crank.kd, p.crank.omega_ref, p.fdc.kp, p.fdc.kd, p.linkage.newton_tol,
+            p.linkage.newton_max_iter, p.sim.max_speed, p.sim.max_rate,
+        )  # fmt: skip
+
+    def set_robot_params(self, index: int, params: AerobatParams) -> None:
+        """Give robot ``index`` its own physical parameters (domain randomization).
+
+        Masses, inertias, springs and dampers, gravity, air density and coefficient scale, crank
+        and FDC loop gains may differ per robot; they take effect from the next step (and the
+        crank speed from the next reset). Geometry, strip layout, FDC box and time step are shared
+        by the batch and must equal the simulator's.
+
+        Raises:
+            ValueError: index out of range, or a shared setting differs.
+        """
+        if not 0 <= index < self.num_robots:
+            raise ValueError(f"index = {index} is outside [0, {self.num_robots})")
+        base = self.params
+        for name in ("linkage", "sim"):
+            if getattr(params, name) != getattr(base, name):
+                raise ValueError(f"params.{name} must equal the simulator's (shared by the batch)")
+        if params.fdc_min != base.fdc_min or params.fdc_max != base.fdc_max:
+            raise ValueError("the FDC box is shared by the batch and must equal the simulator's")
+        a, b = params.aero, base.aero
+        layout = ("n_strips_proximal", "n_strips_distal", "proximal_y", "distal_y",
+                  "proximal_x_front", "proximal_x_rear", "distal_x_front", "distal_x_rear")  # fmt: skip
+        if any(getattr(a, k) != getattr(b, k) for k in layout):
+            raise ValueError("the strip layout and planform are shared by the batch")
+        self._mp[index] = pack_mass_properties(params)
+        self._kin[index] = self._pack_kin(params)
+
+    @property
+    def num_fdc_refs(self) -> int:
+        """4 (symmetric mode) or 8 (per-wing mode)."""
+        return self.params.num_fdc_refs
+
+    def reset(
+        self,
+        seed: int | None = None,
+        *,
+        pitch=None,
+        roll=None,
+        yaw=None,
+        velocity_world=None,
+        omega_body=None,
+        crank_angle=None,
+        fdc_lengths=None,
+        noise: InitialStateNoise | None = None,
+    ) -> None:
+        """Reset every robot and the clock.
+
+        Args:
+            seed: if given, the initial state is randomized (uniform, spreads ``noise``) around
+                the values below, reproducibly.
+            pitch, roll, yaw: (N,) or scalar attitude, rad (default 0).
+            velocity_world: (N, 3) or (3,) body velocity, m/s (default 0).
+            omega_body: (N, 3) or (3,) body rates, rad/s (default 0).
+            crank_angle: (N,) or scalar theta1, rad (default -pi/2).
+            fdc_lengths: (N, 4|8) or (4|8,) initial FDC lengths inside the box, m (default
+                nominal); they also become the held references.
+        """
+        n = self.num_robots
+        noise = noise or InitialStateNoise()
+
+        def per_robot(v, default, width, name):
+            a = np.asarray(default if v is None else v, dtype=float)
+            shape = (n,) if width == 0 else (n, width)
+            try:
+                a = np.broadcast_to(a, shape).copy()
+            except ValueError:
+                raise ValueError(f"{name} must broadcast to {shape}, got shape {a.shape}") from None
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite, got {a.tolist()}")
+            return a
+
+        pitch_a = per_robot(pitch, 0.0, 0, "pitch")
+        roll_a = per_robot(roll, 0.0, 0, "roll")
+        yaw_a = per_robot(yaw, 0.0, 0, "yaw")
+        vel = per_robot(velocity_world, np.zeros(3), 3, "velocity_world")
+        om = per_robot(omega_body, np.zeros(3), 3, "omega_body")
+        crank = per_robot(crank_angle, -0.5 * math.pi, 0, "crank_angle")
+        if fdc_lengths is None:  # nominal on every wing (4 or 8 values by the FDC mode)
+            fdc_lengths = np.tile(self.fdc_nominal, self.num_fdc_refs // 4)
+        fdc = self._check_refs(fdc_lengths, "fdc_lengths")
+        if seed is not None:
+            rng = np.random.default_rng(seed)
+            u = lambda *s: rng.uniform(-1.0, 1.0, size=s)  # noqa: E731
+            pitch_a += noise.pitch * u(n)
+            roll_a += noise.roll * u(n)
+            yaw_a += noise.yaw * u(n)
+            om += noise.omega * u(n, 3)
+            vel += noise.velocity * u(n, 3)
+            if noise.crank_phase:
+                crank = rng.uniform(-math.pi, math.pi, size=n)
+        st = self._state
+        st[:] = 0.0
+        lp = self.params.linkage
+        nominal = np.array(lp.fdc_nominal)
+        for i in range(n):
+            wref = self._kin[i, it.K_OMEGA_REF]
+            R = rotation_from_euler(roll_a[i], pitch_a[i], yaw_a[i])
+            st[i, it.S_R : it.S_R + 9] = R.ravel()
+            st[i, it.S_VEL : it.S_VEL + 3] = vel[i]
+            st[i, it.S_OMEGA : it.S_OMEGA + 3] = om[i]
+            th1 = (crank[i] + math.pi) % (2 * math.pi) - math.pi
+            st[i, it.S_CRANK] = th1
+            st[i, it.S_CRANKD] = wref
+            st[i, it.S_FDC : it.S_FDC + 8] = fdc[i]
+            for w in range(2):
+                lens = fdc[i, 4 * w : 4 * w + 4].copy()
+                q = np.empty(6)
+                res = ks_solve_cold(th1, lens, self._g, nominal, q, lp.newton_tol,
+                                    lp.newton_max_iter)  # fmt: skip
+                if not res <= 1e-9:
+                    raise LinkageError(
+                        f"the KS linkage cannot close at the initial state of robot {i}: "
+                        f"crank angle {math.degrees(th1):.2f} deg, lengths {lens.tolist()} m"
+                    )
+                qd = np.empty(6)
+                qdd = np.empty(6)
+                ks_solve_rates(th1, q, lens, wref, 0.0, np.zeros(4), np.zeros(4), self._g, qd,
+                               qdd)  # fmt: skip
+                st[i, it.S_KSQ + 6 * w : it.S_KSQ + 6 * w + 6] = q
+                st[i, it.S_TH + 2 * w] = q[2]
+                st[i, it.S_TH + 2 * w + 1] = q[3]
+                st[i, it.S_THD + 2 * w] = qd[2]
+                st[i, it.S_THD + 2 * w + 1] = qd[3]
+        self._refs[:] = fdc
+        self._status[:] = it.OK
+        self.time = 0.0
+        self._steps = 0
+
+    def _check_refs(self, fdc_ref, name: str = "fdc_ref") -> np.ndarray:
+        """Validate references and return them as (N, 8) (symmetric refs duplicated)."""
+        k = self.num_fdc_refs
+        a = np.asarray(fdc_ref, dtype=float)
+        if a.ndim == 1:
+            a = np.broadcast_to(a, (self.num_robots, a.shape[0]))
+        if a.shape != (self.num_robots, k):
+            raise ValueError(
+                f"{name} must have shape ({self.num_robots}, {k}) (or ({k},)), got "
+                f"{np.shape(fdc_ref)}; order {FDC_NAMES}" + (" per wing, left then right"
+                                                              if k == 8 else "")
+            )  # fmt: skip
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(f"{name}[{bad[0]}, {bad[1]}] = {a[tuple(bad)]} is not finite")
+        lo = self.fdc_min if k == 4 else self._lo8
+        hi = self.fdc_max if k == 4 else self._hi8
+        tol = 1e-12
+        out = (a < lo - tol) | (a > hi + tol)
+        if np.any(out):
+            r, c = np.argwhere(out)[0]
+            nm = FDC_NAMES[c % 4]
+            raise ValueError(
+                f"{name}[{r}, {c}] ({nm}) = {a[r, c] * 1e3:.4f} mm is outside the verified FDC "
+                f"box [{lo[c] * 1e3:.4f}, {hi[c] * 1e3:.4f}] mm"
+            )
+        a = np.clip(a, lo, hi)
+        return np.ascontiguousarray(np.tile(a, (1, 2)) if k == 4 else a)
+
+    def set_wind(self, wind_world) -> None:
+        """Set the wind, world coordinates, m/s: (3,) for all robots or (N, 3)."""
+        w = np.asarray(wind_world, dtype=float)
+        try:
+            w = np.broadcast_to(w, (self.num_robots, 3))
+        except ValueError:
+            raise ValueError(
+                f"wind_world must be (3,) or ({self.num_robots}, 3), got {w.shape}"
+            ) from None
+        if not np.all(np.isfinite(w)):
+            raise ValueError(f"wind_world must be finite, got {w.tolist()}")
+        self._wind[:] = w
+
+    # stepping
+    def step(self, fdc_ref, duration: float) -> None:
+        """Advance every robot by ``duration`` seconds holding the FDC references.
+
+        Args:
+            fdc_ref: (N, 4) references in metres, order (L3b, L3c, L5a, L5b) for both wings, or
+                (N, 8) in per-wing mode (left wing then right wing); (4,) or (8,) is applied to
+                every robot. Must lie in the verified box (``fdc_min``, ``fdc_max``).
+            duration: seconds, a positive multiple of ``dt``.
+
+        Robots that diverge are frozen at their last healthy state; see :meth:`status`.
+        """
+        refs = self._check_refs(fdc_ref)
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise ValueError(
+                f"duration must be a positive finite number of seconds, got {duration!r}"
+            )
+        n_steps = round(duration / self.dt)
+        if n_steps < 1 or abs(n_steps * self.dt - duration) > 1e-9 * max(1.0, duration):
+            raise ValueError(
+                f"duration = {duration} s must be a positive multiple of dt = {self.dt} s"
+            )
+        self._refs[:] = refs
+        run = it.run_parallel if self.parallel else it.run_serial
+        run(self._state, self._refs, self._wind, n_steps, self._kin, self._lo8, self._hi8,
+            self._g, self._mp, self._strips, self._status)  # fmt: skip
+        self._steps += n_steps
+        self.time = self._steps * self.dt
+
+    # health
+    def status(self) -> np.ndarray:
+        """(N,) int status codes (0 healthy; see :data:`STATUS_REASONS`)."""
+        return self._status.copy()
+
+    def diverged(self) -> np.ndarray:
+        """(N,) bool: the robot left the valid state and is frozen."""
+        return self._status != it.OK
+
+    def status_reason(self, i: int = 0) -> str:
+        """Human-readable status of robot i."""
+        return it.STATUS_REASONS[int(self._status[i])]
+
+    # named quantities
+    def rotation(self) -> np.ndarray:
+        """(N, 3, 3) R_world_body."""
+        return self._state[:, it.S_R : it.S_R + 9].reshape(-1, 3, 3).copy()
+
+    def pitch(self) -> np.ndarray:
+        """(N,) pitch angle, rad, positive nose up (asin R[2, 0])."""
+        return pitch_of(self.rotation())
+
+    def roll(self) -> np.ndarray:
+        """(N,) roll angle, rad, positive left wing up."""
+        return roll_of(self.rotation())
+
+    def yaw(self) -> np.ndarray:
+        """(N,) yaw angle, rad, positive nose left."""
+        return yaw_of(self.rotation())
+
+    def position(self) -> np.ndarray:
+        """(N, 3) body CoM position, world, m."""
+        return self._state[:, it.S_POS : it.S_POS + 3].copy()
+
+    def body_velocity(self) -> np.ndarray:
+        """(N, 3) body CoM velocity, world coordinates, m/s."""
+        return self._state[:, it.S_VEL : it.S_VEL + 3].copy()
+
+    def omega_body(self) -> np.ndarray:
+        """(N, 3) body angular velocity, body coordinates, rad/s."""
+        return self._state[:, it.S_OMEGA : it.S_OMEGA + 3].copy()
+
+    def wing_angles(self) -> np.ndarray:
+        """(N, 4) massed wing angles th_hL, th_rL, th_hR, th_rR (KS-plane angles), rad."""
+        return self._state[:, it.S_TH : it.S_TH + 4].copy()
+
+    def wing_rates(self) -> np.ndarray:
+        """(N, 4) their rates, rad/s."""
+        return self._state[:, it.S_THD : it.S_THD + 4].copy()
+
+    def ks_wing_angles(self) -> np.ndarray:
+        """(N, 4) KS targets th5, th6 of the left then the right wing, rad."""
+        q = self._state[:, it.S_KSQ : it.S_KSQ + 12]
+        return q[:, [2, 3, 8, 9]].copy()
+
+    def crank_angle(self) -> np.ndarray:
+        """(N,) theta1 wrapped to [-pi, pi), rad."""
+        return self._state[:, it.S_CRANK].copy()
+
+    def crank_rate(self) -> np.ndarray:
+        """(N,) theta1', rad/s."""
+        return self._state[:, it.S_CRANKD].copy()
+
+    def fdc_lengths(self) -> np.ndarray:
+        """(N, 8) FDC lengths of the left then the right wing (L3b, L3c, L5a, L5b), m."""
+        return self._state[:, it.S_FDC : it.S_FDC + 8].copy()
+
+    def fdc_rates(self) -> np.ndarray:
+        """(N, 8) FDC length rates, m/s."""
+        return self._state[:, it.S_FDCD : it.S_FDCD + 8].copy()
+
+    def fdc_references(self) -> np.ndarray:
+        """(N, 8) FDC references held during the last step, m."""
+        return self._refs.copy()
+
+    def _energetics(self) -> np.ndarray:
+        out = np.empty((self.num_robots, 8))
+        lp = self.params.linkage
+        for i in range(self.num_robots):
+            s = self._state[i]
+            R = s[it.S_R : it.S_R + 9].reshape(3, 3).copy()
+            lens = s[it.S_FDC : it.S_FDC + 8].reshape(2, 4).copy()
+            lensd = s[it.S_FDCD : it.S_FDCD + 8].reshape(2, 4).copy()
+            ks = np.empty((2, 4))
+            for w in range(2):
+                q = s[it.S_KSQ + 6 * w : it.S_KSQ + 6 * w + 6].copy()
+                ks_solve_position(s[it.S_CRANK], lens[w], self._g, q, lp.newton_tol,
+                                  lp.newton_max_iter)  # fmt: skip
+                qd = np.empty(6)
+                qdd = np.empty(6)
+                ks_solve_rates(s[it.S_CRANK], q, lens[w], s[it.S_CRANKD], 0.0, lensd[w],
+                               np.zeros(4), self._g, qd, qdd)  # fmt: skip
+                ks[w] = (q[2], q[3], qd[2], qd[3])
+            energetics(s[it.S_POS : it.S_POS + 3].copy(), s[it.S_VEL : it.S_VEL + 3].copy(),
+                       s[it.S_TH : it.S_TH + 4].copy(), s[it.S_THD : it.S_THD + 4].copy(), R,
+                       s[it.S_OMEGA : it.S_OMEGA + 3].copy(), ks, lens, lensd, self._g,
+                       self._mp[i], out[i])  # fmt: skip
+        return out
+
+    def linear_momentum(self) -> np.ndarray:
+        """(N, 3) total linear momentum of body and wings, world, kg m/s."""
+        return self._energetics()[:, 0:3]
+
+    def angular_momentum(self) -> np.ndarray:
+        """(N, 3) total angular momentum about the robot's CoM, world, kg m^2/s."""
+        return self._energetics()[:, 3:6]
+
+    def kinetic_energy(self) -> np.ndarray:
+        """(N,) kinetic energy of the massed subsystem, J."""
+        return self._energetics()[:, 6]
+
+    def potential_energy(self) -> np.ndarray:
+        """(N,) gravity plus spring potential energy, J."""
+        return self._energetics()[:, 7]
+
+    def total_energy(self) -> np.ndarray:
+        """(N,) kinetic plus potential energy, J."""
+        e = self._energetics()
+        return e[:, 6] + e[:, 7]
+
+    # state snapshots
+    def get_state(self) -> np.ndarray:
+        """(N, STATE_SIZE) copy of the packed state (for saving and restoring only)."""
+        return self._state.copy()
+
+    def set_state(self, state, time: float | None = None) -> None:
+        """Restore a state from :meth:`get_state` (statuses are cleared)."""
+        s = np.asarray(state, dtype=float)
+        if s.shape != self._state.shape or not np.all(np.isfinite(s)):
+            raise ValueError(f"state must be finite with shape {self._state.shape}, got {s.shape}")
+        self._state[:] = s
+        self._status[:] = it.OK
+        if time is not None:
+            self._steps = round(time / self.dt)
+            self.time = self._steps * self.dt
+
+
+def default_num_threads() -> int:
+    """Threads numba uses for batches (NUMBA_NUM_THREADS or the core count)."""
+    return int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1))

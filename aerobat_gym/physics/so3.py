@@ -1,0 +1,116 @@
+"""Rotations on SO(3): exponential map, its inverse differential, attitude angles.
+
+Convention [MODEL §1]: ``R`` maps body to world coordinates (x_world = R x_body) and
+dR/dt = R [omega_body]x. Attitude angles are read from R as
+
+    pitch = asin(R[2, 0])                 elevation of the body x axis, positive nose up
+    roll  = atan2(R[2, 1], R[2, 2])       bank about the body x axis, positive left wing up... *
+    yaw   = atan2(R[1, 0], R[0, 0])       heading of the body x axis, positive to the left
+
+(* roll is the angle of the body y axis above the horizontal about body x: positive when the
+left wing (+y) rises.) These are Z-Y-X Euler angles with pitch sign flipped so that positive
+pitch is nose up, as the paper uses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def exp_so3(w, out):
+    """Rodrigues: out (3, 3) = exp([w]x) for a rotation vector w (3,), rad."""
+    th2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    th = math.sqrt(th2)
+    if th < 1e-6:
+        # Taylor series to O(th^4): a = sin(th)/th, b = (1 - cos th)/th^2
+        a = 1.0 - th2 / 6.0
+        b = 0.5 - th2 / 24.0
+    else:
+        a = math.sin(th) / th
+        b = (1.0 - math.cos(th)) / th2
+    x, y, z = w[0], w[1], w[2]
+    out[0, 0] = 1.0 - b * (y * y + z * z)
+    out[0, 1] = -a * z + b * x * y
+    out[0, 2] = a * y + b * x * z
+    out[1, 0] = a * z + b * x * y
+    out[1, 1] = 1.0 - b * (x * x + z * z)
+    out[1, 2] = -a * x + b * y * z
+    out[2, 0] = -a * y + b * x * z
+    out[2, 1] = a * x + b * y * z
+    out[2, 2] = 1.0 - b * (x * x + y * y)
+
+
+@njit(cache=True)
+def dexpinv_right(theta, w, out):
+    """out (3,) = dexp^{-1}_{-theta}(w) to third order: w + th x w / 2 + th x (th x w) / 12.
+
+    For R = R0 exp([theta]x) with dR/dt = R [w]x, d theta/dt = dexp^{-1}_{-theta}(w) (RKMK).
+    """
+    cx = theta[1] * w[2] - theta[2] * w[1]
+    cy = theta[2] * w[0] - theta[0] * w[2]
+    cz = theta[0] * w[1] - theta[1] * w[0]
+    ccx = theta[1] * cz - theta[2] * cy
+    ccy = theta[2] * cx - theta[0] * cz
+    ccz = theta[0] * cy - theta[1] * cx
+    out[0] = w[0] + 0.5 * cx + ccx / 12.0
+    out[1] = w[1] + 0.5 * cy + ccy / 12.0
+    out[2] = w[2] + 0.5 * cz + ccz / 12.0
+
+
+@njit(cache=True)
+def matmul3(A, B, out):
+    """out (3, 3) = A @ B without allocation (out must not alias A or B)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def reorthonormalize(R, scratch):
+    """One Newton step of the polar decomposition in place: R <- R (3 I - R^T R) / 2.
+
+    ``scratch`` is a (2, 3, 3) work array."""
+    C = scratch[0]
+    for i in range(3):
+        for j in range(3):
+            sij = R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j]
+            C[i, j] = (1.5 if i == j else 0.0) - 0.5 * sij
+    T = scratch[1]
+    matmul3(R, C, T)
+    R[:, :] = T
+
+
+def pitch_of(R) -> np.ndarray:
+    """Pitch angle(s), rad, of R (..., 3, 3): asin(R[2, 0]), positive nose up."""
+    R = np.asarray(R)
+    return np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
+
+
+def roll_of(R) -> np.ndarray:
+    """Roll angle(s), rad: atan2(R[2, 1], R[2, 2]), positive when the left wing rises."""
+    R = np.asarray(R)
+    return np.arctan2(R[..., 2, 1], R[..., 2, 2])
+
+
+def yaw_of(R) -> np.ndarray:
+    """Yaw angle(s), rad: atan2(R[1, 0], R[0, 0]), positive nose to the left."""
+    R = np.asarray(R)
+    return np.arctan2(R[..., 1, 0], R[..., 0, 0])
+
+
+def rotation_from_euler(roll: float = 0.0, pitch: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """(3, 3) R from the angles of :func:`pitch_of`, :func:`roll_of`, :func:`yaw_of` (rad).
+
+    R = Rz(yaw) Ry(-pitch) Rx(roll), so that pitch_of(R) == pitch for |pitch| < pi/2.
+    """
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(-pitch), math.sin(-pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
