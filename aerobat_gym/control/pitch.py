@@ -1,0 +1,72 @@
+"""The paper's pitch-stabilizing controller, eq. (8):
+
+    l_ref = l_ref,zp + K_c (theta_y,ref - theta_y),   saturated to the verified FDC box,
+
+on top of the crank and FDC PD loops. ``l_ref,zp`` are the open-loop "zero-path" FDC lengths and
+``K_c`` (4,) the gain vector in metres per radian. The shipped defaults come from the
+reproduction (``python -m aerobat_gym.reproduce``); see docs/reproduction.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aerobat_gym.params import FDC_NAMES, AerobatParams
+
+
+def _vec4(v, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (4,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 4 finite values in order {FDC_NAMES}, got {v!r}")
+    return a
+
+
+@dataclass(frozen=True)
+class PitchController:
+    """Eq. (8) for a batch of robots.
+
+    Attributes:
+        l_ref_zp: (4,) zero-path FDC lengths, m.
+        K_c: (4,) gains, m/rad.
+        pitch_ref: theta_y,ref, rad.
+        fdc_min, fdc_max: (4,) saturation box, m.
+    """
+
+    l_ref_zp: np.ndarray
+    K_c: np.ndarray
+    pitch_ref: float
+    fdc_min: np.ndarray = field(default_factory=lambda: np.array(AerobatParams().fdc_min))
+    fdc_max: np.ndarray = field(default_factory=lambda: np.array(AerobatParams().fdc_max))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "l_ref_zp", _vec4(self.l_ref_zp, "l_ref_zp"))
+        object.__setattr__(self, "K_c", _vec4(self.K_c, "K_c"))
+        object.__setattr__(self, "fdc_min", _vec4(self.fdc_min, "fdc_min"))
+        object.__setattr__(self, "fdc_max", _vec4(self.fdc_max, "fdc_max"))
+        if not math.isfinite(self.pitch_ref) or abs(self.pitch_ref) >= math.pi / 2:
+            raise ValueError(f"pitch_ref = {self.pitch_ref!r} rad must be finite, |.| < pi/2")
+        if np.any(self.fdc_min >= self.fdc_max):
+            raise ValueError(f"fdc_min {self.fdc_min} must be below fdc_max {self.fdc_max}")
+        outside = (self.l_ref_zp < self.fdc_min) | (self.l_ref_zp > self.fdc_max)
+        if np.any(outside):
+            i = int(np.argmax(outside))
+            raise ValueError(
+                f"l_ref_zp[{i}] ({FDC_NAMES[i]}) = {self.l_ref_zp[i] * 1e3:.4f} mm is outside "
+                f"[{self.fdc_min[i] * 1e3:.4f}, {self.fdc_max[i] * 1e3:.4f}] mm"
+            )
+
+    def __call__(self, pitch, pitch_ref=None) -> np.ndarray:
+        """FDC references (N, 4), m, for pitch angle(s) theta_y (N,) or scalar, rad."""
+        th = np.atleast_1d(np.asarray(pitch, dtype=float))
+        ref = self.pitch_ref if pitch_ref is None else np.asarray(pitch_ref, dtype=float)
+        err = np.broadcast_to(ref, th.shape) - th
+        l_ref = self.l_ref_zp[None, :] + err[:, None] * self.K_c[None, :]
+        return np.clip(l_ref, self.fdc_min, self.fdc_max)
+
+    def saturated(self, pitch, pitch_ref=None) -> np.ndarray:
+        """(N, 4) bool: which references sit on the box."""
+        l_ref = self(pitch, pitch_ref)
+        return (l_ref <= self.fdc_min) | (l_ref >= self.fdc_max)
