@@ -1,0 +1,47 @@
+"""The eq. (7) loops: the simulator's closed-form crank and FDC integration obeys the stated law."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from aerobat_gym.control import crank_acceleration, fdc_acceleration
+from aerobat_gym.params import AerobatParams
+from aerobat_gym.physics import Simulator
+
+
+def test_fdc_and_crank_follow_eq7():
+    p = AerobatParams().replace({"aero.enabled": False, "world.gravity": 0.0})
+    sim = Simulator(p)
+    l0 = sim.fdc_nominal
+    sim.reset(fdc_lengths=l0)
+    target = sim.fdc_min + 0.8 * (sim.fdc_max - sim.fdc_min)
+    t_end = 0.05
+    sim.step(target, t_end)
+
+    def rhs(_t, y):
+        length, rate = y[:4], y[4:]
+        return np.concatenate([rate, fdc_acceleration(target, length, rate, p.fdc.kp, p.fdc.kd)])
+
+    sol = solve_ivp(rhs, (0, t_end), np.concatenate([l0, np.zeros(4)]), rtol=1e-11, atol=1e-14)
+    np.testing.assert_allclose(sim.fdc_lengths()[0, :4], sol.y[:4, -1], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(sim.fdc_lengths()[0, 4:], sol.y[:4, -1], rtol=0, atol=1e-10)
+    # the crank starts at speed and stays there: u_g = 0
+    assert abs(sim.crank_rate()[0] - p.crank.omega_ref) < 1e-9
+    assert crank_acceleration(p.crank.omega_ref, p.crank.omega_ref, p.crank.kd) == 0.0
+
+
+def test_fdc_step_settles_within_50_ms():
+    """MODEL §3: gains chosen for a well-damped response settling in roughly 20-50 ms."""
+    p = AerobatParams().replace({"aero.enabled": False, "world.gravity": 0.0})
+    sim = Simulator(p)
+    target = sim.fdc_max.copy()
+    lengths = []
+    for _ in range(40):
+        sim.step(target, 0.00125)
+        lengths.append(sim.fdc_lengths()[0, :4])
+    err = np.abs(np.array(lengths) - target) / np.abs(target - sim.fdc_nominal)
+    t = 0.00125 * np.arange(1, 41)
+    settled = t[np.argmax(np.all(err < 0.02, axis=1))]
+    assert 0.02 <= settled <= 0.05, settled
+    assert np.all(np.array(lengths) <= target + 1e-12)  # no overshoot (critically damped)
