@@ -137,17 +137,18 @@ class LinkageParams:
 # L3c had none (MODEL suggests about [0.876, 1.5]). Two tests shrank them [ours]:
 # 1. closure: with the lab's lower bounds the corner (L3b, L3c, L5a, L5b) = (lo, lo, hi, hi)
 #    cannot assemble; raising the lower bounds of L3b to 0.95 and of L3c to 0.975 fixes it;
-# 2. flight: where L5a and L5b are both short (and worst with L3c long) the KS whips (joint
-#    rates up to 5.8x the crank rate, 4x nominal) and the massed wings miss it by up to 90 deg
-#    RMS and the body spins up past 200 rad/s; raising L5a and L5b to 0.95 and capping L3c at
-#    1.3 keeps every corner flying (tracking <= 7.6 deg RMS, no divergence in 0.5 s).
+# 2. flight: where L5a and L5b are both short (worst with L3c long) the KS whips (joint
+#    rates up to 5.8x the crank rate, 4x nominal), the massed wings miss it by up to 90 deg
+#    RMS and the body spins up past 200 rad/s; raising L5a and L5b to 0.975 keeps every corner
+#    flying (tracking <= 7.6 deg RMS, no divergence in 0.5 s) and keeps L3c's range, which
+#    carries most of the nose-down pitch authority.
 # The record is docs/fdc_box.md; the evidence tests/test_linkage.py::test_fdc_box_closes and
 # tests/test_dynamics.py::test_fdc_box_corners_fly.
 VERIFIED_FDC_BOX_SCALE: tuple[tuple[float, float], ...] = (
     (0.95, 3.0),  # L3b: lab [0.876, 3.0], lower bound raised [ours]
-    (0.975, 1.3),  # L3c: no published range; MODEL's [0.876, 1.5], both bounds moved [ours]
-    (0.95, 1.648),  # L5a: lab [0.876, 1.648], lower bound raised [ours]
-    (0.95, 1.166),  # L5b: lab [0.876, 1.166], lower bound raised [ours]
+    (0.975, 1.5),  # L3c: no published range; MODEL's [0.876, 1.5], lower bound raised [ours]
+    (0.975, 1.648),  # L5a: lab [0.876, 1.648], lower bound raised [ours]
+    (0.975, 1.166),  # L5b: lab [0.876, 1.166], lower bound raised [ours]
 )
 
 
