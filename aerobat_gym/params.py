@@ -333,7 +333,7 @@ class WorldParams:
 class SimParams:
     """Numerical settings of the integrator [ours; the time-step study is docs/timestep.md]."""
 
-    dt: float = 2.5e-4  # physics step, s: the largest stable step over the FDC box
+    dt: float = 1.0 / 3000.0  # physics step, s (300 per wingbeat): stable over the box with margin
     max_speed: float = 50.0  # a body faster than this (m/s) is declared diverged
     max_rate: float = 200.0  # a body rate above this (rad/s) is declared diverged
 

@@ -37,11 +37,11 @@ def test_fdc_step_settles_within_50_ms():
     sim = Simulator(p)
     target = sim.fdc_max.copy()
     lengths = []
-    for _ in range(40):
-        sim.step(target, 0.00125)
+    for _ in range(60):
+        sim.step(target, 0.001)
         lengths.append(sim.fdc_lengths()[0, :4])
     err = np.abs(np.array(lengths) - target) / np.abs(target - sim.fdc_nominal)
-    t = 0.00125 * np.arange(1, 41)
+    t = 0.001 * np.arange(1, 61)
     settled = t[np.argmax(np.all(err < 0.02, axis=1))]
     assert 0.02 <= settled <= 0.05, settled
     assert np.all(np.array(lengths) <= target + 1e-12)  # no overshoot (critically damped)
