@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from aerobat_gym.control import crank_acceleration, fdc_acceleration
@@ -45,3 +46,17 @@ def test_fdc_step_settles_within_50_ms():
     settled = t[np.argmax(np.all(err < 0.02, axis=1))]
     assert 0.02 <= settled <= 0.05, settled
     assert np.all(np.array(lengths) <= target + 1e-12)  # no overshoot (critically damped)
+
+
+@pytest.mark.parametrize("kp, kd", [(4e4, 400.0), (4e4, 250.0), (4e4, 600.0), (1e4, 1e-3)])
+def test_fdc_transition_closed_form_equals_expm(kp, kd):
+    """Critically damped, under- and overdamped loops: the closed form is the matrix exponential."""
+    from scipy.linalg import expm
+
+    from aerobat_gym.physics.integrate import fdc_transition
+
+    A = np.array([[0.0, 1.0], [-kp, -kd]])
+    for tau in (1.0 / 6000.0, 1.0 / 3000.0, 0.02):
+        np.testing.assert_allclose(
+            fdc_transition(kp, kd, tau), expm(A * tau), rtol=1e-10, atol=1e-12
+        )

@@ -64,10 +64,25 @@ KIN_SIZE = 17
 
 
 def fdc_transition(kp: float, kd: float, tau: float) -> np.ndarray:
-    """(2, 2) transition matrix of x'' = -kp x - kd x' over tau seconds (x = l - l_ref)."""
-    from scipy.linalg import expm
+    """(2, 2) transition matrix of x'' = -kp x - kd x' over tau seconds (x = l - l_ref).
 
-    return expm(np.array([[0.0, 1.0], [-kp, -kd]]) * tau)
+    Closed form of exp(A tau) for A = [[0, 1], [-kp, -kd]] (Cayley-Hamilton):
+    exp(A t) = e^{m t} [(cosh(d t) - m sinh(d t)/d) I + sinh(d t)/d A], m = -kd/2,
+    d = sqrt(m^2 - kp) (complex when underdamped; sinh(d t)/d -> t as d -> 0).
+    """
+    import cmath
+
+    A = np.array([[0.0, 1.0], [-kp, -kd]])
+    m = -0.5 * kd
+    d = cmath.sqrt(m * m - kp)
+    if abs(d * tau) < 1e-6:
+        sh = tau * (1.0 + (d * tau) ** 2 / 6.0)
+        ch = 1.0 + (d * tau) ** 2 / 2.0
+    else:
+        sh = cmath.sinh(d * tau) / d
+        ch = cmath.cosh(d * tau)
+    e = math.exp(m * tau)
+    return (e * ((ch - m * sh).real * np.eye(2) + sh.real * A)).astype(float)
 
 
 def pack_constants(dt, crank_kd, omega_ref, fdc_kp, fdc_kd, tol, max_iter, vmax, wmax):
