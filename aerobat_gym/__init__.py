@@ -1,6 +1,29 @@
 """aerobat_gym: a simulator of Northeastern's Aerobat bat robot (Sihite et al., SPIE 2021).
 
 Layers (each imports only those above it): ``params`` -> ``physics`` -> ``control`` -> ``envs``.
+
+Importing the package registers the Gymnasium ids below (entry points are strings, so nothing
+heavy loads until an env is made); ``gym.make("aerobat_gym:Aerobat/PitchHold-v0")`` imports it
+first, which makes the ids available in fresh processes (e.g. SubprocVecEnv workers).
 """
 
+from gymnasium.envs.registration import register, registry
+
 __version__ = "0.1.0"
+
+#: Registered ids: (class name stem, max_episode_steps at the default 50 Hz).
+ENV_IDS: dict[str, tuple[str, int]] = {
+    "Aerobat/PitchHold-v0": ("PitchHold", 250),  # 5 s
+    "Aerobat/PitchTrack-v0": ("PitchTrack", 500),  # 10 s
+    "Aerobat/GustRejection-v0": ("GustRejection", 500),  # 10 s
+    "Aerobat/AttitudeHold-v0": ("AttitudeHold", 250),  # 5 s
+}
+
+for _id, (_stem, _steps) in ENV_IDS.items():
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point=f"aerobat_gym.envs:{_stem}Env",
+            vector_entry_point=f"aerobat_gym.envs:{_stem}VectorEnv",
+            max_episode_steps=_steps,
+        )

@@ -101,3 +101,28 @@ def test_layer_source_imports_nothing_above_it(layer: str) -> None:
         for path in files
     }
     assert {file: names for file, names in offences.items() if names} == {}
+
+
+# The env layer may use Gymnasium but no learning library; the SB3 adapter lives in agents/.
+ENV_FORBIDDEN = ("stable_baselines3", "torch", "agents")
+
+
+def test_envs_load_no_learning_library() -> None:
+    if not layer_files("envs"):
+        pytest.skip("aerobat_gym.envs does not exist yet")
+    assert set(loaded_forbidden("aerobat_gym.envs")) <= {"gymnasium"}
+
+
+def test_envs_source_imports_no_learning_library() -> None:
+    files = layer_files("envs")
+    if not files:
+        pytest.skip("aerobat_gym.envs does not exist yet")
+    offences = {
+        str(path.relative_to(ROOT)): sorted(
+            n
+            for n in imported_modules(path)
+            if any(n == bad or n.startswith(bad + ".") for bad in ENV_FORBIDDEN)
+        )
+        for path in files
+    }
+    assert {file: names for file, names in offences.items() if names} == {}

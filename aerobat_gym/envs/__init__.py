@@ -1,0 +1,50 @@
+"""The Gymnasium adapter: Aerobat tasks as ``gymnasium.Env`` and ``gymnasium.vector.VectorEnv``.
+
+Registered ids (``aerobat_gym/__init__.py``): ``Aerobat/PitchHold-v0``, ``Aerobat/PitchTrack-v0``,
+``Aerobat/GustRejection-v0``, ``Aerobat/AttitudeHold-v0``. This layer knows nothing of any
+learning library (checked by tests/test_layering.py); the SB3 adapter lives in ``agents/``.
+"""
+
+from aerobat_gym.envs.base import (
+    AerobatEnv,
+    AttitudeHoldEnv,
+    GustRejectionEnv,
+    PitchHoldEnv,
+    PitchTrackEnv,
+)
+from aerobat_gym.envs.config import (
+    DomainRandomization,
+    GustModel,
+    ReferenceSteps,
+    RewardWeights,
+    SensorNoise,
+    TaskConfig,
+)
+from aerobat_gym.envs.core import AerobatBatch
+from aerobat_gym.envs.vector import (
+    AerobatVectorEnv,
+    AttitudeHoldVectorEnv,
+    GustRejectionVectorEnv,
+    PitchHoldVectorEnv,
+    PitchTrackVectorEnv,
+)
+
+__all__ = [
+    "AerobatBatch",
+    "AerobatEnv",
+    "AerobatVectorEnv",
+    "AttitudeHoldEnv",
+    "AttitudeHoldVectorEnv",
+    "DomainRandomization",
+    "GustModel",
+    "GustRejectionEnv",
+    "GustRejectionVectorEnv",
+    "PitchHoldEnv",
+    "PitchHoldVectorEnv",
+    "PitchTrackEnv",
+    "PitchTrackVectorEnv",
+    "ReferenceSteps",
+    "RewardWeights",
+    "SensorNoise",
+    "TaskConfig",
+]

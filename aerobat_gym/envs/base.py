@@ -1,0 +1,505 @@
+"""Gymnasium envs of the Aerobat: the documented base env and its four registered tasks.
+
+Each env is a batch of one of :class:`~aerobat_gym.envs.core.AerobatBatch`, so a vector env
+(:mod:`aerobat_gym.envs.vector`) of N rows reproduces N of these seeded alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+
+from aerobat_gym.envs.config import (
+    DEG,
+    DomainRandomization,
+    GustModel,
+    ReferenceSteps,
+    RewardWeights,
+    SensorNoise,
+    TaskConfig,
+    _as,
+    _default_initial,
+    default_reward_weights,
+)
+from aerobat_gym.envs.core import AerobatBatch
+from aerobat_gym.params import AerobatParams
+from aerobat_gym.physics.simulator import InitialStateNoise
+
+_OFF = object()  # marks "not given" for settings whose None/False means "off"
+
+
+def _flag(cls: type, value: Any, preset: Any, name: str) -> Any:
+    """True -> default instance, False/None -> off, instance/mapping -> it; _OFF -> preset."""
+    if value is _OFF:
+        return preset
+    if value is True:
+        return cls()
+    if value is False or value is None:
+        return None
+    return _as(cls, value, name)
+
+
+def _py(v: Any) -> Any:
+    """One row of a batched info array as a plain Python value (arrays stay arrays)."""
+    if isinstance(v, np.ndarray):
+        return v.copy()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+class AerobatEnv(gym.Env):
+    """Aerobat, Northeastern's bat robot, holding a pitch reference with its four FDCs.
+
+    The base env; as is, it is ``Aerobat/PitchHold-v0`` (see :class:`PitchHoldEnv`).
+
+    ## Description
+    The full MODEL.md simulator (kinetic-sculpture linkage, 10-DOF massed body and wings,
+    blade-element aerodynamics, gravity) flaps at 10 Hz in free fall, as in the paper (Sihite
+    et al., SPIE 2021). Every control step (default 50 Hz) the agent sets the references of
+    the feedback-driven components (FDCs, paper eq. 7), which reshape the wing stroke and so
+    the pitch moment. The goal is the paper's eq. (9): small angular momentum, small body
+    velocity, pitch at its reference.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)`` (``(8,)`` in per-wing mode: left wing then right). Each
+    component maps affinely onto its FDC's verified box ``[fdc_min, fdc_max]``
+    (``AerobatParams.fdc_min/fdc_max``): l_ref = mid + a * half_range, held for the step.
+
+    | index | FDC | -1 | +1 |
+    |---|---|---|---|
+    | 0 | L3b (humerus) | 6.37 mm | 20.13 mm |
+    | 1 | L3c (humerus) | 5.85 mm | 9.00 mm |
+    | 2 | L5a (rocker) | 10.90 mm | 18.42 mm |
+    | 3 | L5b (rocker) | 9.75 mm | 11.66 mm |
+
+    Values outside [-1, 1] are clipped and counted (info ``action_clipped``, per episode
+    ``action_clipped_total``). NaN or inf raises ``ValueError`` naming the component.
+
+    ## Observation Space
+    ``Box(float32)`` of 20 values (26 in AttitudeHold), finite bounds, clipped into them:
+
+    | index | observation | unit / scale | bounds |
+    |---|---|---|---|
+    | 0-2 | body z axis in world (R_world_body[:, 2]) | 1 | [-1, 1] |
+    | 3-5 | body x axis in world (R_world_body[:, 0]) | 1 | [-1, 1] |
+    | 6-8 | omega_body | / 10 rad/s | [-20, 20] (divergence at 200 rad/s) |
+    | 9-11 | body CoM velocity, body coordinates | / 2 m/s | [-25, 25] |
+    | 12-13 | sin, cos of the crank angle theta1 | 1 | [-1, 1] |
+    | 14-17 | FDC lengths (left wing; 8 in per-wing mode) | 2 (l - mid) / range | [-1, 1] |
+    | 18 | pitch reference | rad | [-pi/2, pi/2] |
+    | 19 | pitch error theta_ref - theta | rad | [-pi, pi] |
+    | (+2) | roll reference, roll error (AttitudeHold) | rad | [-pi, pi] |
+
+    With ``sensor_noise`` the attitude (a small body-frame rotation), rates, velocity, crank
+    angle and FDC lengths are measured with Gaussian noise (the error uses the noisy pitch);
+    reward and termination always use the true state.
+
+    ## Rewards
+    Minus the paper's eq. (9) integrand, sampled at the end of each control step and times
+    dt_control (``info`` holds each term; they sum to the reward exactly):
+
+    - ``reward_angular_momentum`` = -w1 |Pi|^2 dt, Pi the total angular momentum about the CoM
+    - ``reward_velocity`` = -w2 |v_B|^2 dt, v_B the body CoM velocity
+    - ``reward_pitch`` = -w3 (theta_ref - theta)^2 dt
+    - ``reward_roll`` = -w3 (phi_ref - phi)^2 dt (AttitudeHold only)
+    - ``reward_action_rate`` = -w_a mean((a_t - a_{t-1})^2) dt
+    - ``reward_termination`` = -w3 limit^2 (T_episode - t) on termination, else 0: the attitude
+      cost at the termination limit for the rest of the episode, so failing never pays
+      (limit^2 = pitch limit^2, plus roll limit^2 in AttitudeHold)
+
+    Defaults (``RewardWeights``; ``control.defaults.EQ9_WEIGHTS`` replaces w1-w3 if it
+    exists): w1 = 2.5e5 (kg m^2/s)^-2 s^-1, w2 = 0.04 (m/s)^-2 s^-1, w3 = 100 rad^-2 s^-1,
+    w_a = 0.1 s^-1: each eq. (9) term is 1 per second at |Pi| = 2 mN m s, |v_B| = 5 m/s,
+    |error| = 0.1 rad.
+
+    ## Starting State
+    CoM at the origin; pitch = reference +- 10 deg, roll +- 5 deg, yaw +- 180 deg, body rates
+    +- 0.5 rad/s and velocity +- 0.2 m/s per axis (uniform), crank phase uniform, crank at
+    10 Hz; FDCs at rest at the zero-path lengths ``control.defaults.L_REF_ZP``; massed wings on
+    the linkage. All drawn from ``self.np_random``. With ``domain_randomization`` the
+    parameters are drawn first (see :class:`~aerobat_gym.envs.config.DomainRandomization`).
+
+    ## Episode End
+    Terminated (``info["termination_reason"]``) when:
+
+    1. the simulator diverges (``"diverged: <Simulator.status_reason>"``: body rate over
+       200 rad/s, speed over 50 m/s, linkage failure, non-finite state);
+    2. ``"pitch_error"``: |theta_ref - theta| > 45 deg (``pitch_error_limit_deg``);
+    3. ``"flipped"``: |roll| > 90 deg (``roll_limit_deg``), the robot went over the vertical or
+       onto its back (AttitudeHold: ``"roll_error"``, |phi_ref - phi| > 45 deg);
+    4. ``"position_box"``: the CoM leaves x, y in [-10, 10] m, z in [-60, 10] m (it falls
+       freely at about 4-5 m/s, so 60 m covers a 10 s episode).
+
+    Truncated only by the registered time limit (``max_episode_steps`` = episode_seconds x
+    control_hz: 250 steps = 5 s here). The env itself never truncates: if you change
+    ``episode_seconds`` or ``control_hz``, pass ``max_episode_steps=env.max_episode_steps``
+    to ``gym.make`` too.
+
+    ## Arguments
+    - ``render_mode``: None, "rgb_array" ((480, 480, 3) uint8 frames) or "human".
+    - ``render_size``: (width, height) of frames, pixels.
+    - ``control_hz`` (50): control rate; 1 / control_hz must be a multiple of dt = 2.5e-4 s.
+    - ``episode_seconds``: episode length (sets the termination charge and the time limit).
+    - ``pitch_ref_deg``: fixed reference (default ``control.defaults.PITCH_REF``).
+    - ``pitch_ref_range_deg``: range of random references (default
+      ``control.defaults.PITCH_REF_RANGE``).
+    - ``pitch_error_limit_deg`` (45), ``roll_limit_deg`` (90; 45 in AttitudeHold).
+    - ``position_box``: ((x, y, z) low, (x, y, z) high), m.
+    - ``initial_noise``: :class:`~aerobat_gym.physics.InitialStateNoise`, or a mapping of
+      the fields to change in the task's spread (``{"pitch": 0.0}``; radians, rad/s, m/s).
+    - ``sensor_noise``: True, :class:`~aerobat_gym.envs.config.SensorNoise` or mapping.
+    - ``domain_randomization``: True, :class:`~aerobat_gym.envs.config.DomainRandomization`
+      or mapping.
+    - ``reward_weights``: :class:`~aerobat_gym.envs.config.RewardWeights` or mapping.
+    - ``reference_steps``, ``gusts``: task features (see the task classes).
+    - ``params``: :class:`~aerobat_gym.params.AerobatParams` of the model.
+
+    Reset ``options``: ``{"pitch_ref": rad}`` fixes the (initial) pitch reference.
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    #: Task settings of this class (constructor arguments left out take these).
+    preset: ClassVar[dict[str, Any]] = {
+        "name": "PitchHold",
+        "episode_seconds": 5.0,
+        "per_wing": False,
+        "hold_roll": False,
+        "roll_limit_deg": 90.0,
+        "initial_noise": None,
+        "reference_steps": None,
+        "gusts": None,
+    }
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (480, 480),
+        **task_kwargs: Any,
+    ) -> None:
+        task, params = self.build_task(**task_kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode = {render_mode!r}; valid: {self.metadata['render_modes']} or None"
+            )
+        self.task = task
+        self._batch = AerobatBatch(task, num_robots=1, params=params, parallel=False)
+        b = self._batch
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(b.num_refs,), dtype=np.float32)
+        self.observation_space = spaces.Box(b.obs_low, b.obs_high, dtype=np.float32)
+        self.render_mode = render_mode
+        self.render_size = (int(render_size[0]), int(render_size[1]))
+        self.metadata = {**type(self).metadata, "render_fps": task.control_hz}
+        self._renderer = None
+        self._needs_reset = True
+
+    @classmethod
+    def build_task(
+        cls,
+        *,
+        control_hz: float = 50.0,
+        episode_seconds: float | None = None,
+        pitch_ref_deg: float | None = None,
+        pitch_ref_range_deg: tuple[float, float] | None = None,
+        roll_ref_deg: float = 0.0,
+        pitch_error_limit_deg: float = 45.0,
+        roll_limit_deg: float | None = None,
+        position_box: tuple | None = None,
+        initial_noise: InitialStateNoise | Mapping | None = None,
+        sensor_noise: Any = None,
+        domain_randomization: Any = None,
+        reward_weights: RewardWeights | Mapping | None = None,
+        reference_steps: Any = _OFF,
+        gusts: Any = _OFF,
+        params: AerobatParams | None = None,
+    ) -> tuple[TaskConfig, AerobatParams]:
+        """The :class:`TaskConfig` and parameters for these constructor arguments (see the
+        class docstring's Arguments)."""
+        pre = cls.preset
+        weights = _as(RewardWeights, reward_weights, "reward_weights")
+        initial = pre["initial_noise"] or _default_initial()
+        if isinstance(initial_noise, Mapping):  # override fields of the task's spread
+            initial = dataclasses.replace(initial, **initial_noise)
+        elif initial_noise is not None:
+            initial = _as(InitialStateNoise, initial_noise, "initial_noise")
+        seconds = pre["episode_seconds"] if episode_seconds is None else episode_seconds
+        roll_limit = pre["roll_limit_deg"] if roll_limit_deg is None else roll_limit_deg
+        ref_range = None
+        if pitch_ref_range_deg is not None:
+            ref_range = (float(pitch_ref_range_deg[0]) * DEG, float(pitch_ref_range_deg[1]) * DEG)
+        steps = _flag(ReferenceSteps, reference_steps, pre["reference_steps"], "reference_steps")
+        dr = _flag(DomainRandomization, domain_randomization, None, "domain_randomization")
+        kw: dict[str, Any] = {
+            "name": pre["name"],
+            "control_hz": float(control_hz),
+            "episode_seconds": float(seconds),
+            "per_wing": pre["per_wing"],
+            "hold_roll": pre["hold_roll"],
+            "pitch_ref": None if pitch_ref_deg is None else float(pitch_ref_deg) * DEG,
+            "pitch_ref_range": ref_range,
+            "roll_ref": float(roll_ref_deg) * DEG,
+            "reward": weights or default_reward_weights(),
+            "pitch_error_limit": float(pitch_error_limit_deg) * DEG,
+            "roll_limit": float(roll_limit) * DEG,
+            "reference_steps": steps,
+            "gusts": _flag(GustModel, gusts, pre["gusts"], "gusts"),
+            "sensor_noise": _flag(SensorNoise, sensor_noise, None, "sensor_noise"),
+            "domain_randomization": dr,
+        }
+        kw["initial"] = initial
+        if position_box is not None:
+            lo, hi = position_box
+            kw["position_box"] = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
+        if params is not None and not isinstance(params, AerobatParams):
+            raise TypeError(f"params must be an AerobatParams, got {type(params).__name__}")
+        return TaskConfig(**kw), params or AerobatParams()
+
+    # properties
+    @property
+    def max_episode_steps(self) -> int:
+        """Control steps of the episode length (what the registered time limit should be)."""
+        return self.task.max_episode_steps
+
+    @property
+    def control_dt(self) -> float:
+        """Control period, s."""
+        return self._batch.control_dt
+
+    @property
+    def obs_names(self) -> tuple[str, ...]:
+        """Name of each observation component."""
+        return self._batch.obs_names
+
+    @property
+    def sim(self):
+        """The underlying :class:`~aerobat_gym.physics.Simulator` (one robot), for analysis."""
+        return self._batch.sim
+
+    # Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        obs, info = self._batch.reset_rows([0], [self.np_random], options)
+        self._needs_reset = False
+        if self.render_mode == "human":
+            self.render()
+        return obs[0].copy(), {k: _py(v[0]) for k, v in info.items()}
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before step() (and after an episode terminated)")
+        obs, reward, terminated, info = self._batch.step(action, [True], [self.np_random])
+        done = bool(terminated[0])
+        self._needs_reset = done
+        if self.render_mode == "human":
+            self.render()
+        return obs[0].copy(), float(reward[0]), done, False, {k: _py(v[0]) for k, v in info.items()}
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; make the env with "
+                'render_mode="rgb_array" or "human"'
+            )
+            return None
+        if self._renderer is None:
+            from aerobat_gym.envs.rendering import AerobatRenderer
+
+            self._renderer = AerobatRenderer(
+                self._batch.params, self.render_mode, self.render_size, self.task.control_hz
+            )
+        return self._renderer.draw(self._batch.pose(0))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # figures do not pickle; a new one is made on demand
+        return state
+
+
+class PitchHoldEnv(AerobatEnv):
+    """``Aerobat/PitchHold-v0``: hold the pitch reference from randomized initial conditions.
+
+    ## Description
+    The base task (:class:`AerobatEnv`): a free-falling, flapping Aerobat must bring its pitch
+    to ``control.defaults.PITCH_REF`` (the paper's 33 deg) and keep it there, with small
+    angular momentum and body velocity (paper eq. 9), using the four shared FDC references.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``: L3b, L3c, L5a, L5b references over their verified boxes
+    (table in :class:`AerobatEnv`).
+
+    ## Observation Space
+    ``Box(float32)`` of 20: body z and x axes in world (6), omega_body / 10 rad/s (3), body-frame
+    velocity / 2 m/s (3), sin/cos crank (2), normalized FDC lengths (4), pitch reference and
+    pitch error, rad (2).
+
+    ## Rewards
+    -(w1 |Pi|^2 + w2 |v_B|^2 + w3 (theta_ref - theta)^2) dt - w_a mean(da^2) dt, and the
+    termination charge; see :class:`AerobatEnv`.
+
+    ## Starting State
+    Pitch = reference +- 10 deg, roll +- 5 deg, yaw +- 180 deg, rates +- 0.5 rad/s, velocity
+    +- 0.2 m/s, crank phase uniform; FDCs at ``L_REF_ZP``.
+
+    ## Episode End
+    Terminated on divergence, |pitch error| > 45 deg, |roll| > 90 deg (flipped) or leaving the
+    position box; truncated after 250 steps (5 s at 50 Hz).
+
+    ## Arguments
+    As :class:`AerobatEnv`.
+
+    ## Version History
+    - v0: initial version.
+    """
+
+
+class PitchTrackEnv(AerobatEnv):
+    """``Aerobat/PitchTrack-v0``: follow a pitch reference that steps at random times.
+
+    ## Description
+    As PitchHold, but the reference starts uniform in ``control.defaults.PITCH_REF_RANGE``
+    and, after hold times uniform in [1, 3] s (``reference_steps``), steps to a new value
+    uniform in that range. Steps, values and times come from ``self.np_random``.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``, as :class:`AerobatEnv`.
+
+    ## Observation Space
+    As PitchHold (20 values); index 18 is the current reference, which changes at each step.
+
+    ## Rewards
+    As :class:`AerobatEnv`, the error taken against the reference in force at the end of the
+    control step (a step is charged from the step it appears on).
+
+    ## Starting State
+    Pitch = initial reference +- 10 deg; otherwise as PitchHold.
+
+    ## Episode End
+    As PitchHold (the pitch-error limit is against the current reference); truncated after
+    500 steps (10 s at 50 Hz).
+
+    ## Arguments
+    As :class:`AerobatEnv`; ``reference_steps``: True,
+    :class:`~aerobat_gym.envs.config.ReferenceSteps` or mapping (``{"hold": (lo, hi)}`` s).
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    preset: ClassVar[dict[str, Any]] = {
+        **AerobatEnv.preset,
+        "name": "PitchTrack",
+        "episode_seconds": 10.0,
+        "reference_steps": ReferenceSteps(),
+    }
+
+
+class GustRejectionEnv(AerobatEnv):
+    """``Aerobat/GustRejection-v0``: hold pitch through random 1-cosine gusts.
+
+    ## Description
+    As PitchHold, with discrete gusts (:class:`~aerobat_gym.envs.config.GustModel`): after
+    a quiet gap uniform in [0.5, 2] s a gust of duration T uniform in [0.2, 1] s blows
+    V (1 - cos(2 pi (t - t0) / T)) / 2, with peak |V| uniform in [0.5, 2] m/s, uniform azimuth
+    and elevation uniform in +-30 deg; then the next gap. The wind (world frame) is set with
+    ``Simulator.set_wind`` every control step, evaluated mid-step; the mean wind is zero (or
+    the domain-randomized one). All draws come from ``self.np_random``. The wind is not
+    observed; ``info["wind"]`` reports it.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``, as :class:`AerobatEnv`.
+
+    ## Observation Space
+    As PitchHold (20 values).
+
+    ## Rewards
+    As :class:`AerobatEnv` (v_B is the body velocity relative to the ground, not the air).
+
+    ## Starting State
+    As PitchHold; the first gust starts after the first gap.
+
+    ## Episode End
+    As PitchHold; truncated after 500 steps (10 s at 50 Hz).
+
+    ## Arguments
+    As :class:`AerobatEnv`; ``gusts``: True, :class:`~aerobat_gym.envs.config.GustModel` or
+    mapping of its fields.
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    preset: ClassVar[dict[str, Any]] = {
+        **AerobatEnv.preset,
+        "name": "GustRejection",
+        "episode_seconds": 10.0,
+        "gusts": GustModel(),
+    }
+
+
+class AttitudeHoldEnv(AerobatEnv):
+    """``Aerobat/AttitudeHold-v0``: hold pitch and roll with eight per-wing FDC references.
+
+    ## Description
+    Per-wing mode (``fdc.per_wing``): each wing gets its own four FDC references, so the
+    wings can stroke differently and make a roll moment. From a perturbed roll (+- 20 deg),
+    bring pitch to ``PITCH_REF`` and roll to 0 and hold them.
+
+    ## Action Space
+    ``Box(-1, 1, (8,), float32)``: L3b, L3c, L5a, L5b of the left wing, then of the right
+    wing, each over its verified box (table in :class:`AerobatEnv`).
+
+    ## Observation Space
+    ``Box(float32)`` of 26: as PitchHold but 8 FDC lengths (left then right wing), then pitch
+    reference, pitch error, roll reference, roll error (rad).
+
+    ## Rewards
+    As :class:`AerobatEnv` plus ``reward_roll`` = -w3 (phi_ref - phi)^2 dt; the termination
+    charge uses both limits.
+
+    ## Starting State
+    Pitch = reference +- 10 deg, roll +- 20 deg, yaw +- 180 deg, rates +- 0.5 rad/s, velocity
+    +- 0.2 m/s, crank phase uniform; FDCs of both wings at ``L_REF_ZP``.
+
+    ## Episode End
+    Terminated on divergence, |pitch error| > 45 deg, |roll error| > 45 deg
+    (``"roll_error"``) or leaving the position box; truncated after 250 steps (5 s at 50 Hz).
+
+    ## Arguments
+    As :class:`AerobatEnv` (``roll_ref_deg`` sets the roll reference, default 0).
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    preset: ClassVar[dict[str, Any]] = {
+        **AerobatEnv.preset,
+        "name": "AttitudeHold",
+        "per_wing": True,
+        "hold_roll": True,
+        "roll_limit_deg": 45.0,
+        "initial_noise": InitialStateNoise(
+            pitch=10.0 * DEG,
+            roll=20.0 * DEG,
+            yaw=math.pi,
+            omega=0.5,
+            velocity=0.2,
+            crank_phase=True,
+        ),
+    }
