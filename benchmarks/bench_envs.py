@@ -16,7 +16,8 @@ Measured, each for about ``--seconds`` of wall time after a warm-up:
 * the bound: the bare Simulator stepping one control period (no env), per robot and batched.
 
 Steps/s of a batch counts every row's step (N per call). At 50 Hz one control step is
-0.02 / 2.5e-4 = 80 physics steps, so the physics bound is what the env cannot beat.
+0.02 s / dt physics steps (60 at the default dt = 1/3000 s), so the physics bound is what the env
+cannot beat.
 """
 
 from __future__ import annotations
@@ -110,7 +111,13 @@ def main(argv=None) -> int:
         threads = os.cpu_count()
     machine = platform.processor() or platform.machine()
     print(f"machine: {machine}, {os.cpu_count()} cores, numba threads {threads}")
-    print(f"env {args.env_id}, 50 Hz control: 80 physics steps of 2.5e-4 s per env step")
+    from aerobat_gym.params import AerobatParams
+
+    dt = AerobatParams().sim.dt
+    print(
+        f"env {args.env_id}, 50 Hz control: {round(0.02 / dt)} physics steps of {dt:.3g} s "
+        "per env step"
+    )
     s = args.seconds
     rows = [
         ("physics bound, 1 robot", bench_physics(1, s)),
