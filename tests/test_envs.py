@@ -130,7 +130,8 @@ def test_pickle_round_trip(env_id: str) -> None:
 # reward bookkeeping
 @pytest.mark.parametrize("env_id", IDS)
 def test_reward_is_the_sum_of_the_info_terms(env_id: str) -> None:
-    env = gym.make(env_id)
+    # a tight pitch limit so that the rollout also exercises the termination charge
+    env = gym.make(env_id, pitch_error_limit_deg=30.0)
     terms = env.unwrapped._batch.reward_terms
     n_terminated = 0
     for entry in rollout(env, 40, seed=1):

@@ -132,9 +132,12 @@ class AerobatEnv(gym.Env):
 
     1. the simulator diverges (``"diverged: <Simulator.status_reason>"``: body rate over
        200 rad/s, speed over 50 m/s, linkage failure, non-finite state);
-    2. ``"pitch_error"``: |theta_ref - theta| > 45 deg (``pitch_error_limit_deg``);
-    3. ``"flipped"``: |roll| > 90 deg (``roll_limit_deg``), the robot went over the vertical or
-       onto its back (AttitudeHold: ``"roll_error"``, |phi_ref - phi| > 45 deg);
+    2. ``"pitch_error"``: |theta_ref - theta| > 90 deg (``pitch_error_limit_deg``): the body
+       swings by about 45 deg peak to peak within every wingbeat (the wings are half its mass),
+       so a tighter limit on the instantaneous pitch would end episodes that are going well;
+    3. ``"flipped"``: |bank| > 60 deg (``roll_limit_deg``; bank = asin(R[2, 1]), the wing
+       axis' elevation, which unlike the Euler roll is continuous through a vertical body): the
+       robot rolled over (AttitudeHold: ``"roll_error"``, |phi_ref - phi| > 45 deg, phi the bank);
     4. ``"position_box"``: the CoM leaves x, y in [-10, 10] m, z in [-60, 10] m (it falls
        freely at about 4-5 m/s, so 60 m covers a 10 s episode).
 
@@ -151,7 +154,7 @@ class AerobatEnv(gym.Env):
     - ``pitch_ref_deg``: fixed reference (default ``control.defaults.PITCH_REF``).
     - ``pitch_ref_range_deg``: range of random references (default
       ``control.defaults.PITCH_REF_RANGE``).
-    - ``pitch_error_limit_deg`` (45), ``roll_limit_deg`` (90; 45 in AttitudeHold).
+    - ``pitch_error_limit_deg`` (90), ``roll_limit_deg`` (60; 45 in AttitudeHold).
     - ``position_box``: ((x, y, z) low, (x, y, z) high), m.
     - ``initial_noise``: :class:`~aerobat_gym.physics.InitialStateNoise`, or a mapping of
       the fields to change in the task's spread (``{"pitch": 0.0}``; radians, rad/s, m/s).
@@ -175,7 +178,7 @@ class AerobatEnv(gym.Env):
         "episode_seconds": 5.0,
         "per_wing": False,
         "hold_roll": False,
-        "roll_limit_deg": 90.0,
+        "roll_limit_deg": 60.0,
         "initial_noise": None,
         "reference_steps": None,
         "gusts": None,
@@ -212,7 +215,7 @@ class AerobatEnv(gym.Env):
         pitch_ref_deg: float | None = None,
         pitch_ref_range_deg: tuple[float, float] | None = None,
         roll_ref_deg: float = 0.0,
-        pitch_error_limit_deg: float = 45.0,
+        pitch_error_limit_deg: float = 90.0,
         roll_limit_deg: float | None = None,
         position_box: tuple | None = None,
         initial_noise: InitialStateNoise | Mapping | None = None,
@@ -358,7 +361,7 @@ class PitchHoldEnv(AerobatEnv):
     +- 0.2 m/s, crank phase uniform; FDCs at ``L_REF_ZP``.
 
     ## Episode End
-    Terminated on divergence, |pitch error| > 45 deg, |roll| > 90 deg (flipped) or leaving the
+    Terminated on divergence, |pitch error| > 90 deg, |bank| > 60 deg (flipped) or leaving the
     position box; truncated after 250 steps (5 s at 50 Hz).
 
     ## Arguments
@@ -478,7 +481,7 @@ class AttitudeHoldEnv(AerobatEnv):
     +- 0.2 m/s, crank phase uniform; FDCs of both wings at ``L_REF_ZP``.
 
     ## Episode End
-    Terminated on divergence, |pitch error| > 45 deg, |roll error| > 45 deg
+    Terminated on divergence, |pitch error| > 90 deg, |roll error| > 45 deg (roll = bank)
     (``"roll_error"``) or leaving the position box; truncated after 250 steps (5 s at 50 Hz).
 
     ## Arguments

@@ -210,8 +210,9 @@ class TaskConfig:
             uniform in +- each value; crank phase uniform if ``crank_phase``.
         reward: reward weights.
         pitch_error_limit: terminate when |pitch_ref - pitch| exceeds it, rad.
-        roll_limit: terminate when |roll| (|roll_ref - roll| with ``hold_roll``) exceeds it,
-            rad; pi/2 catches a robot that flipped over (pitched through the vertical).
+        roll_limit: terminate when |bank| (|roll_ref - bank| with ``hold_roll``) exceeds it,
+            rad; bank = asin(R[2, 1]) is the wing axis' elevation (continuous when the body
+            pitches through the vertical, where the Euler roll jumps by pi).
         position_box: ((x, y, z) low, (x, y, z) high) world box, m; leaving it terminates.
         sensor_noise: observation noise, or None.
         domain_randomization: per-episode parameter draws, or None.
@@ -229,8 +230,8 @@ class TaskConfig:
     gusts: GustModel | None = None
     initial: InitialStateNoise = field(default_factory=_default_initial)
     reward: RewardWeights = field(default_factory=RewardWeights)
-    pitch_error_limit: float = 45.0 * DEG
-    roll_limit: float = 90.0 * DEG
+    pitch_error_limit: float = 90.0 * DEG
+    roll_limit: float = 60.0 * DEG
     position_box: tuple[tuple[float, float, float], tuple[float, float, float]] = (
         (-10.0, -10.0, -60.0),
         (10.0, 10.0, 10.0),

@@ -22,7 +22,7 @@ import numpy as np
 from aerobat_gym.envs.config import TaskConfig
 from aerobat_gym.params import AerobatParams
 from aerobat_gym.physics import Simulator
-from aerobat_gym.physics.so3 import pitch_of, roll_of, rotation_from_euler
+from aerobat_gym.physics.so3 import bank_of, pitch_of, rotation_from_euler
 
 #: Observation scale of the body rates, rad/s (observation = omega_body / OMEGA_SCALE).
 OMEGA_SCALE = 10.0
@@ -408,7 +408,9 @@ class AerobatBatch:
         q = {
             "R": R,
             "pitch": pitch_of(R),
-            "roll": roll_of(R),
+            # bank, not the Euler roll: this robot's attractor leans past the vertical, where
+            # the Euler roll jumps to +-180 deg although the wings stay level
+            "roll": bank_of(R),
             "omega": sim.omega_body(),
             "v": sim.body_velocity(),
             "position": sim.position(),
@@ -454,7 +456,7 @@ class AerobatBatch:
         ]
         if self.task.hold_roll:
             roll_ref = self.roll_ref[sel]
-            cols += [roll_ref[:, None], _wrap(roll_ref - roll_of(R))[:, None]]
+            cols += [roll_ref[:, None], _wrap(roll_ref - bank_of(R))[:, None]]
         obs = np.concatenate(cols, axis=1).astype(np.float32)
         return np.clip(obs, self.obs_low, self.obs_high)
 

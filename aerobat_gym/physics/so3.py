@@ -96,6 +96,14 @@ def roll_of(R) -> np.ndarray:
     return np.arctan2(R[..., 2, 1], R[..., 2, 2])
 
 
+def bank_of(R) -> np.ndarray:
+    """Bank angle(s), rad: asin(R[2, 1]), the elevation of the body y axis (left wing) above the
+    horizontal, positive left wing up. Equal to the roll for small pitch, and unlike the Euler
+    roll it stays continuous when the body pitches through the vertical."""
+    R = np.asarray(R)
+    return np.arcsin(np.clip(R[..., 2, 1], -1.0, 1.0))
+
+
 def yaw_of(R) -> np.ndarray:
     """Yaw angle(s), rad: atan2(R[1, 0], R[0, 0]), positive nose to the left."""
     R = np.asarray(R)
