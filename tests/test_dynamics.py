@@ -65,10 +65,10 @@ FREE = {"world.gravity": 0.0, "aero.enabled": False}
 
 
 DEFAULT_DT = AerobatParams().sim.dt
-#: Why the default dt is 1/3000 s (docs/timestep.md): at 5e-4 the ~880-1000 Hz wing-KS modes (lambda ~ -3000 +
-#: 4600j 1/s) reach |R_RK4| = 1.27 per step at nominal FDCs and 1.96 at a box corner, and random
-#: references inside the box diverge (body rate > 200 rad/s within 10-50 ms); at 2.5e-4 every
-#: mode is damped (<= 0.998; 0.997 at 4e-4) and runs agree with 1.25e-4.
+#: Why the default dt is 1/3000 s (docs/timestep.md): at 5e-4 the ~880-1000 Hz wing-KS modes
+#: (lambda ~ -3000 + 4600j 1/s) reach |R_RK4| = 1.27 per step at nominal FDCs and 1.96 at a box
+#: corner, and random references inside the box diverge (body rate > 200 rad/s within 10-50 ms);
+#: at 2.5e-4 every mode is damped (<= 0.998; 0.997 at 4e-4) and runs agree with 1.25e-4.
 
 
 def _params(overrides=None) -> AerobatParams:

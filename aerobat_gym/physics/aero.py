@@ -107,8 +107,8 @@ def aero_wing(
         wind_body: (3,) wind velocity in body coordinates, m/s.
         g: packed linkage geometry; strips: (n, 6) :func:`strip_table`.
         rho: air density, kg/m^3; cscale: coefficient scale.
-        j_h: index of this wing's humerus coordinate in Q (3 for the left wing, 5 for the right, in the
-            10-vector layout [force_body(3), th_hL, th_rL, th_hR, th_rR, moment_body(3)]).
+        j_h: index of this wing's humerus coordinate in Q (3 for the left wing, 5 for the right,
+            in the 10-vector layout [force_body(3), th_hL, th_rL, th_hR, th_rR, moment_body(3)]).
         F_out, r_out: (n, 3) strip force (N) and quarter-chord point (m), body coordinates.
         alpha_out: (n,) angle of attack, rad.
         Q: (10,) accumulator: [0:3] += force (body coords), [j_h], [j_h + 1] += joint torques

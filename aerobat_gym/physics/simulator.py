@@ -122,8 +122,10 @@ class Simulator:
         if params.fdc_min != base.fdc_min or params.fdc_max != base.fdc_max:
             raise ValueError("the FDC box is shared by the batch and must equal the simulator's")
         a, b = params.aero, base.aero
-        layout = ("n_strips_proximal", "n_strips_distal", "proximal_y", "distal_y",
-                  "proximal_x_front", "proximal_x_rear", "distal_x_front", "distal_x_rear")  # fmt: skip
+        layout = (
+            "n_strips_proximal", "n_strips_distal", "proximal_y", "distal_y",
+            "proximal_x_front", "proximal_x_rear", "distal_x_front", "distal_x_rear",
+        )  # fmt: skip
         if any(getattr(a, k) != getattr(b, k) for k in layout):
             raise ValueError("the strip layout and planform are shared by the batch")
         self._mp[index] = pack_mass_properties(params)
