@@ -1,0 +1,44 @@
+# PPO hyperparameters keyed by env id (rl-baselines3-zoo style, loaded with yaml.safe_load).
+# Keys other than the SB3 PPO arguments:
+#   n_envs        robots stepped in one batch (one batched simulator, both cores)
+#   n_timesteps   default training budget (environment steps, summed over the batch)
+#   normalize     VecNormalize settings (norm_obs, norm_reward, clip_obs, gamma)
+#   env_kwargs    passed to gymnasium.make(env_id, **env_kwargs)
+#   eval_freq     environment steps between evaluations; eval_episodes per evaluation
+# policy_kwargs is a plain mapping (no code strings): net_arch, log_std_init, ortho_init,
+# activation_fn as a name ("tanh" or "relu").
+defaults: &defaults
+  policy: MlpPolicy
+  n_envs: 16
+  n_timesteps: 1000000
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    log_std_init: -1.0
+    activation_fn: tanh
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  env_kwargs: {}
+  eval_freq: 50000
+  eval_episodes: 8
+
+Aerobat/PitchHold-v0:
+  <<: *defaults
+
+Aerobat/PitchTrack-v0:
+  <<: *defaults
+
+Aerobat/GustRejection-v0:
+  <<: *defaults
+
+Aerobat/AttitudeHold-v0:
+  <<: *defaults
+  n_timesteps: 2000000

@@ -1,0 +1,414 @@
+#!/usr/bin/env python3
+"""Evaluate the paper's controller and trained PPO runs on the same seeds, side by side.
+
+Deterministic actions; a run's normalization statistics are frozen. Writes per-episode metrics
+(CSV and JSON), a summary table (Markdown, also printed), plots (pitch trajectories overlaid,
+metric distributions) and, with ``--video``, one rendered episode per policy.
+
+Examples::
+
+    python evaluate.py --env Aerobat/PitchHold-v0 --seeds 1000-1019 --baseline \\
+        --runs agents/trained/PitchHold-v0 --out results/eval-pitchhold
+    python evaluate.py --env Aerobat/GustRejection-v0 --seeds 1000-1004 --baseline
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SETTLE_BAND_DEG = 2.0  # settling: |pitch error| stays below this from then on
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'A-B' (inclusive), 'A,B,C' or 'A' -> list of ints."""
+    try:
+        seeds: list[int] = []
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part[1:]:
+                a, b = part.split("-", 1) if not part.startswith("-") else (part, part)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError
+                seeds.extend(range(lo, hi + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--seeds {text!r}: use A-B, A,B,C or A (integers)"
+        ) from None
+    if not seeds:
+        raise argparse.ArgumentTypeError("--seeds is empty")
+    return seeds
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(
+        description="Evaluate the baseline and PPO runs on an Aerobat task."
+    )
+    ap.add_argument("--env", default=None, help="registered env id, e.g. Aerobat/PitchHold-v0")
+    ap.add_argument(
+        "--shipped",
+        action="store_true",
+        help="the main job: every agent in agents/trained/ against the baseline on "
+        "its own task (implies --baseline; --env optional)",
+    )
+    ap.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        default=parse_seeds("1000-1019"),
+        help="episode seeds: A-B inclusive, or A,B,C (default 1000-1019)",
+    )
+    ap.add_argument("--runs", type=Path, nargs="*", default=[], help="run folders to evaluate")
+    ap.add_argument("--baseline", action="store_true", help="evaluate the paper's controller")
+    ap.add_argument(
+        "--model",
+        choices=("best", "final"),
+        default="best",
+        help="which model of a run folder (default best, falls back to final)",
+    )
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default under results/)")
+    ap.add_argument("--force", action="store_true", help="write into an existing non-empty --out")
+    ap.add_argument("--video", action="store_true", help="record one episode per policy (MP4/GIF)")
+    args = ap.parse_args(argv)
+    if args.shipped:
+        return args
+    if args.env is None:
+        ap.error("give --env ENV_ID (or --shipped)")
+    if not args.baseline and not args.runs:
+        ap.error("nothing to evaluate: give --baseline and/or --runs RUN [RUN ...]")
+    return args
+
+
+SHIPPED = Path(__file__).resolve().parent / "agents" / "trained"
+
+
+def main_shipped(args: argparse.Namespace) -> int:
+    """Evaluate each shipped agent against the baseline on its task (the README's main job)."""
+    from agents.ppo import ConfigError, read_run_config
+
+    folders = (
+        sorted(p for p in SHIPPED.iterdir() if (p / "config.yaml").is_file())
+        if SHIPPED.is_dir()
+        else []
+    )
+    if not folders:
+        print(f"error: no shipped agents in {SHIPPED}", file=sys.stderr)
+        return 2
+    out = args.out or Path("results") / time.strftime("shipped-%Y%m%d-%H%M%S")
+    if out.exists() and any(out.iterdir()) and not args.force:
+        print(f"error: {out} exists and is not empty; give a new --out or --force", file=sys.stderr)
+        return 2
+    code = 0
+    for folder in folders:
+        try:
+            env_id = read_run_config(folder)["env_id"]
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if args.env is not None and env_id != args.env:
+            continue
+        sub = [
+            "--env",
+            env_id,
+            "--baseline",
+            "--runs",
+            str(folder),
+            "--model",
+            args.model,
+            "--seeds",
+            f"{args.seeds[0]}-{args.seeds[-1]}"
+            if args.seeds == list(range(args.seeds[0], args.seeds[-1] + 1))
+            else ",".join(map(str, args.seeds)),
+            "--out",
+            str(out / env_id.replace("/", "_")),
+            "--force",
+        ]
+        if args.video:
+            sub.append("--video")
+        print(f"\n== {env_id}: shipped agent {folder.name} vs the paper's controller ==")
+        code = max(code, main(sub))
+    return code
+
+
+class RunPolicy:
+    """A trained run folder: its PPO model and frozen normalization statistics."""
+
+    def __init__(self, run_dir: Path, which: str = "best") -> None:
+        from stable_baselines3 import PPO
+
+        from agents.ppo import ConfigError, read_run_config
+
+        self.run_dir = Path(run_dir)
+        self.config = read_run_config(self.run_dir)
+        best = self.run_dir / "best" / "best_model.zip"
+        final = self.run_dir / "model.zip"
+        if which == "best" and best.is_file():
+            model_path, stats = best, self.run_dir / "best" / "vecnormalize.pkl"
+            if not stats.is_file():
+                stats = self.run_dir / "vecnormalize.pkl"
+        elif final.is_file():
+            model_path, stats = final, self.run_dir / "vecnormalize.pkl"
+        else:
+            raise ConfigError(f"{self.run_dir} holds no model (model.zip or best/best_model.zip)")
+        self.model = PPO.load(str(model_path), device="cpu")
+        self.obs_rms = None
+        self.clip_obs = 10.0
+        if stats.is_file():
+            import pickle
+
+            with open(stats, "rb") as fh:
+                vn = pickle.load(fh)
+            self.obs_rms = vn.obs_rms if vn.norm_obs else None
+            self.clip_obs = vn.clip_obs
+            self.epsilon = vn.epsilon
+        self.name = self.run_dir.name
+        self.env_kwargs = dict(self.config.get("hyperparams", {}).get("env_kwargs") or {})
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float64)
+        if self.obs_rms is not None:
+            obs = np.clip(
+                (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
+                -self.clip_obs,
+                self.clip_obs,
+            )
+        return self.model.predict(obs.astype(np.float32), state, episode_start, deterministic)
+
+
+def run_episode(env, policy, seed: int) -> dict[str, Any]:
+    """One deterministic episode; returns metrics and the traces."""
+    obs, info = env.reset(seed=seed)
+    terms: dict[str, float] = {}
+    t, err, pitch, ref, effort = [], [], [], [], []
+    total = 0.0
+    terminated = truncated = False
+    reason = ""
+    while not (terminated or truncated):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        for key, value in info.items():
+            if key.startswith("reward_"):
+                terms[key] = terms.get(key, 0.0) + float(value)
+        t.append(info["time"])
+        err.append(info["pitch_error"])
+        pitch.append(info["pitch"])
+        ref.append(info["pitch_ref"])
+        effort.append(float(np.mean(np.abs(action))))
+        reason = info.get("termination_reason", "") if terminated else ""
+    err_deg = np.degrees(np.asarray(err, dtype=float))
+    outside = np.nonzero(np.abs(err_deg) > SETTLE_BAND_DEG)[0]
+    if terminated:
+        settle = math.nan
+    elif outside.size == 0:
+        settle = 0.0
+    elif outside[-1] == len(err_deg) - 1:
+        settle = math.nan  # never settled
+    else:
+        settle = float(t[outside[-1] + 1])
+    return {
+        "seed": seed,
+        "return": float(total),
+        **terms,
+        "pitch_rmse_deg": float(np.sqrt(np.mean(err_deg**2))),
+        "pitch_max_dev_deg": float(np.max(np.abs(err_deg))),
+        "settling_time_s": settle,
+        "survived": bool(not terminated),
+        "termination_reason": reason,
+        "duration_s": float(t[-1]),
+        "mean_fdc_effort": float(np.mean(effort)),
+        "_trace": {"t": np.asarray(t), "pitch_deg": np.degrees(pitch), "ref_deg": np.degrees(ref)},
+    }
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
+    keys = [k for k in rows[0] if k not in ("seed", "termination_reason", "_trace", "policy")]
+    out: dict[str, float] = {}
+    for k in keys:
+        vals = np.array([float(r[k]) for r in rows], dtype=float)
+        out[k] = float(np.nanmean(vals)) if np.any(np.isfinite(vals)) else math.nan
+    out["episodes"] = len(rows)
+    return out
+
+
+def markdown_table(summary: dict[str, dict[str, float]], env_id: str, seeds: list[int]) -> str:
+    cols = [
+        ("return", "mean return", "{:.3f}"),
+        ("pitch_rmse_deg", "pitch RMSE (deg)", "{:.2f}"),
+        ("pitch_max_dev_deg", "max pitch dev. (deg)", "{:.2f}"),
+        ("settling_time_s", "settling time (s)", "{:.2f}"),
+        ("survived", "survival", "{:.0%}"),
+        ("mean_fdc_effort", "mean FDC effort |a|", "{:.3f}"),
+    ]
+    head = "| policy | " + " | ".join(c[1] for c in cols) + " |"
+    lines = [
+        f"{env_id}, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} episodes), deterministic",
+        "",
+        head,
+        "|" + "---|" * (len(cols) + 1),
+    ]
+    for name, s in summary.items():
+        cells = [("n/a" if not math.isfinite(s[k]) else f.format(s[k])) for k, _, f in cols]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plots(results: dict[str, list[dict[str, Any]]], out: Path, env_id: str) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for k, (name, rows) in enumerate(results.items()):
+        for j, r in enumerate(rows):
+            tr = r["_trace"]
+            ax.plot(
+                tr["t"],
+                tr["pitch_deg"],
+                color=f"C{k}",
+                alpha=0.35,
+                lw=1,
+                label=name if j == 0 else None,
+            )
+    ref = next(iter(results.values()))[0]["_trace"]
+    ax.plot(ref["t"], ref["ref_deg"], "k--", lw=1, label="reference (first seed)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pitch (deg)")
+    ax.set_title(f"{env_id}: pitch, one line per seed")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    paths.append(out / "pitch_trajectories.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    metrics = [
+        ("return", "return"),
+        ("pitch_rmse_deg", "pitch RMSE (deg)"),
+        ("pitch_max_dev_deg", "max pitch deviation (deg)"),
+        ("mean_fdc_effort", "mean FDC effort"),
+    ]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 4))
+    names = list(results)
+    for a, (key, label) in zip(axes, metrics, strict=True):
+        a.boxplot([[r[key] for r in results[n]] for n in names], tick_labels=names)
+        a.set_title(label)
+        a.tick_params(axis="x", rotation=20)
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    paths.append(out / "metric_distributions.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.shipped:
+        return main_shipped(args)
+    import gymnasium as gym
+
+    import aerobat_gym  # noqa: F401  (registers the tasks)
+    from agents.baseline import BaselinePolicy
+    from agents.ppo import ConfigError
+
+    if args.env not in gym.registry:
+        known = sorted(k for k in gym.registry if k.startswith("Aerobat/"))
+        print(f"error: unknown env id {args.env!r}; registered: {known}", file=sys.stderr)
+        return 2
+    out = args.out or Path("results") / time.strftime("eval-%Y%m%d-%H%M%S")
+    if out.exists() and any(out.iterdir()) and not args.force:
+        print(f"error: {out} exists and is not empty; give a new --out or --force", file=sys.stderr)
+        return 2
+    policies: list[tuple[str, Any, dict]] = []
+    try:
+        for run in args.runs:
+            pol = RunPolicy(run, args.model)
+            if pol.config["env_id"] != args.env:
+                print(f"note: {run} was trained on {pol.config['env_id']}, evaluated on {args.env}")
+            policies.append((f"PPO {pol.name}", pol, pol.env_kwargs))
+    except (ConfigError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.baseline:
+        policies.insert(0, ("baseline (paper eq. 8)", None, {}))
+    out.mkdir(parents=True, exist_ok=True)
+
+    from tqdm import tqdm
+
+    results: dict[str, list[dict[str, Any]]] = {}
+    bar = tqdm(total=len(policies) * len(args.seeds), desc="episodes", unit="ep")
+    for name, pol, env_kwargs in policies:
+        env = gym.make(args.env, **env_kwargs)
+        if pol is None:
+            pol = BaselinePolicy.for_env(env)
+        rows = []
+        for seed in args.seeds:
+            rows.append({"policy": name, **run_episode(env, pol, seed)})
+            bar.update()
+        env.close()
+        results[name] = rows
+        if args.video:
+            _video(args.env, env_kwargs, pol, args.seeds[0], out, name)
+    bar.close()
+
+    flat = [
+        {k: v for k, v in r.items() if k != "_trace"} for rows in results.values() for r in rows
+    ]
+    with open(out / "episodes.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(flat[0]))
+        writer.writeheader()
+        writer.writerows(flat)
+    summary = {name: summarize(rows) for name, rows in results.items()}
+    (out / "episodes.json").write_text(json.dumps(flat, indent=1, default=float))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    table = markdown_table(summary, args.env, args.seeds)
+    (out / "summary.md").write_text(table + "\n")
+    figs = plots(results, out, args.env)
+    print(table)
+    print(
+        f"\nwrote {out}/: episodes.csv, episodes.json, summary.md, summary.json, "
+        + ", ".join(p.name for p in figs)
+    )
+    return 0
+
+
+def _video(env_id: str, env_kwargs: dict, policy, seed: int, out: Path, name: str) -> None:
+    """One episode rendered to frames, written as an animated GIF (no external encoder)."""
+    import gymnasium as gym
+    from matplotlib import animation
+    from matplotlib import pyplot as plt
+
+    env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    frames = [env.render()]
+    done = False
+    while not done:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, term, trunc, _ = env.step(action)
+        frames.append(env.render())
+        done = term or trunc
+    env.close()
+    fig = plt.figure(figsize=(frames[0].shape[1] / 100, frames[0].shape[0] / 100), dpi=100)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.axis("off")
+    im = ax.imshow(frames[0])
+    anim = animation.FuncAnimation(fig, lambda i: [im.set_data(frames[i])], frames=len(frames))
+    safe = "".join(c if c.isalnum() else "_" for c in name)
+    anim.save(out / f"video_{safe}.gif", writer=animation.PillowWriter(fps=25))
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

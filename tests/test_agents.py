@@ -1,0 +1,217 @@
+"""Agents: the baseline policy, train.py and evaluate.py end to end, shipped models, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import aerobat_gym  # noqa: F401
+from agents.baseline import BaselinePolicy
+
+ROOT = Path(__file__).resolve().parent.parent
+TRAINED = ROOT / "agents" / "trained"
+
+
+def _run(*args, cwd=ROOT, timeout=600):
+    return subprocess.run(
+        [sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.mark.parametrize("env_id", ["Aerobat/PitchHold-v0", "Aerobat/AttitudeHold-v0"])
+def test_baseline_acts_inside_the_action_space(env_id):
+    env = gym.make(env_id)
+    pol = BaselinePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        act, state = pol.predict(obs)
+        assert state is None
+        assert env.action_space.contains(act)
+        obs, _, terminated, truncated, _ = env.step(act)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    batch, _ = pol.predict(np.stack([obs, obs]))
+    assert batch.shape == (2, *env.action_space.shape)
+    env.close()
+
+
+def test_baseline_reads_only_the_pitch_error():
+    env = gym.make("Aerobat/PitchHold-v0")
+    pol = BaselinePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    other = np.zeros_like(obs)
+    i = pol.i_pitch_error
+    other[i] = obs[i]
+    np.testing.assert_array_equal(pol.predict(obs)[0], pol.predict(other)[0])
+    with pytest.raises(ValueError, match="entries"):
+        pol.predict(obs[:-1])
+
+
+def test_baseline_roll_term_has_the_documented_sign():
+    env = gym.make("Aerobat/AttitudeHold-v0")
+    pol = BaselinePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    names = list(env.unwrapped.obs_names)
+    obs[names.index("roll_error")] = 0.1  # the left wing should rise
+    obs[names.index("pitch_error")] = 0.0
+    act, _ = pol.predict(obs)
+    assert act[2] < act[6]  # shorter left L5a than right: more lift on the left
+
+
+def test_bad_arguments_give_clear_errors(tmp_path):
+    r = _run("train.py", "--env", "Aerobat/NoSuchTask-v0", "--runs-dir", str(tmp_path))
+    assert r.returncode == 2 and "unknown env id" in r.stderr
+    bad = tmp_path / "bad.yml"
+    bad.write_text("Aerobat/PitchHold-v0: [unclosed\n")
+    r = _run(
+        "train.py",
+        "--env",
+        "Aerobat/PitchHold-v0",
+        "--hyperparams",
+        str(bad),
+        "--runs-dir",
+        str(tmp_path),
+    )
+    assert r.returncode == 2 and "not valid YAML" in r.stderr
+    unknown = tmp_path / "unknown.yml"
+    unknown.write_text("Aerobat/PitchHold-v0: {n_envs: 2, learning_rat: 0.1}\n")
+    r = _run(
+        "train.py",
+        "--env",
+        "Aerobat/PitchHold-v0",
+        "--hyperparams",
+        str(unknown),
+        "--runs-dir",
+        str(tmp_path),
+    )
+    assert r.returncode == 2 and "learning_rat" in r.stderr
+    r = _run("train.py", "--resume", str(tmp_path / "missing"))
+    assert r.returncode == 2 and "not a run folder" in r.stderr
+    r = _run(
+        "evaluate.py",
+        "--env",
+        "Aerobat/PitchHold-v0",
+        "--runs",
+        str(tmp_path / "missing"),
+        "--out",
+        str(tmp_path / "ev"),
+    )
+    assert r.returncode == 2 and "not a run folder" in r.stderr
+    r = _run("evaluate.py", "--env", "Aerobat/PitchHold-v0", "--seeds", "9-3", "--baseline")
+    assert r.returncode == 2 and "--seeds" in r.stderr
+
+
+@pytest.mark.slow
+def test_train_resume_then_evaluate(tmp_path):
+    hp = tmp_path / "tiny.yml"
+    hp.write_text(
+        "Aerobat/PitchHold-v0:\n  n_envs: 2\n  n_steps: 64\n  batch_size: 64\n  n_epochs: 1\n"
+        "  eval_freq: 128\n  eval_episodes: 1\n  policy_kwargs: {net_arch: [16]}\n"
+    )
+    r = _run(
+        "train.py",
+        "--env",
+        "Aerobat/PitchHold-v0",
+        "--timesteps",
+        "256",
+        "--hyperparams",
+        str(hp),
+        "--runs-dir",
+        str(tmp_path / "runs"),
+        "--name",
+        "tiny",
+        "--no-progress",
+        "--checkpoint-freq",
+        "0",
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    run = tmp_path / "runs" / "Aerobat_PitchHold-v0" / "tiny"
+    for f in (
+        "model.zip",
+        "vecnormalize.pkl",
+        "config.yaml",
+        "command.txt",
+        "meta.json",
+        "eval/evaluations.npz",
+        "best/best_model.zip",
+    ):
+        assert (run / f).is_file(), f
+    assert any((run / "tb").rglob("events.out.tfevents.*"))
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["num_timesteps"] >= 256 and meta["git"]
+    r = _run(
+        "train.py",
+        "--resume",
+        str(run),
+        "--timesteps",
+        "128",
+        "--no-progress",
+        "--checkpoint-freq",
+        "0",
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    meta2 = json.loads((run / "meta.json").read_text())
+    assert meta2["num_timesteps"] >= meta["num_timesteps"] + 128
+    assert (run / f"model_at_{meta['num_timesteps']}.zip").is_file()  # nothing lost
+    out = tmp_path / "eval"
+    r = _run(
+        "evaluate.py",
+        "--env",
+        "Aerobat/PitchHold-v0",
+        "--seeds",
+        "5-6",
+        "--baseline",
+        "--runs",
+        str(run),
+        "--out",
+        str(out),
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    for f in (
+        "episodes.csv",
+        "episodes.json",
+        "summary.md",
+        "summary.json",
+        "pitch_trajectories.png",
+        "metric_distributions.png",
+    ):
+        assert (out / f).is_file(), f
+    assert "baseline" in r.stdout and "PPO tiny" in r.stdout
+    r = _run(
+        "evaluate.py",
+        "--env",
+        "Aerobat/PitchHold-v0",
+        "--seeds",
+        "5",
+        "--baseline",
+        "--out",
+        str(out),
+    )
+    assert r.returncode == 2  # never writes over an earlier result
+
+
+def test_baseline_meets_its_return_threshold_on_fixed_seeds():
+    """Stated threshold: over seeds 0-9 of PitchHold the paper's controller survives at least
+    7 of 10 episodes (measured 8) with a mean return above -400 (measured -280), while holding
+    the FDCs at the centre of the box survives 3 and returns -890 on average (docs/agents.md)."""
+    from evaluate import run_episode
+
+    env = gym.make("Aerobat/PitchHold-v0")
+    pol = BaselinePolicy.for_env(env)
+
+    class Still:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros(4, dtype=np.float32), None
+
+    base = [run_episode(env, pol, seed) for seed in range(10)]
+    still = [run_episode(env, Still(), seed) for seed in range(10)]
+    assert sum(ep["survived"] for ep in base) >= 7
+    assert np.mean([ep["return"] for ep in base]) > -400.0
+    assert np.mean([ep["return"] for ep in still]) < -800.0
+    env.close()
