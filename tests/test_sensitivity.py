@@ -99,11 +99,3 @@ def test_cli_writes_outputs_and_refuses_to_overwrite(tmp_path: Path) -> None:
 
     forced = run_module("aerobat_gym.studies.sensitivity", *args, "--force")
     assert forced.returncode == 0, forced.stderr
-
-
-def test_main_job_runs_the_study(tmp_path: Path) -> None:
-    out = tmp_path / "main"
-    done = run_module("aerobat_gym.main", "--out", str(out), "--levels", "2", "--points", "60")
-    assert done.returncode == 0, done.stderr
-    for name in OUTPUT_FILES:
-        assert (out / name).exists(), name

@@ -3,7 +3,7 @@
 
 Usage:
     python3 tools/dev.py setup
-    python3 tools/dev.py run  [-- extra args for aerobat_gym.main]
+    python3 tools/dev.py run  [-- extra args for evaluate.py --shipped]
     python3 tools/dev.py test [--all] [-- extra pytest args]
 
 Standard library only, so it runs before anything is installed.
@@ -100,11 +100,9 @@ def setup() -> None:
 
 
 def run_main(extra: list[str]) -> int:
-    if not (ROOT / "aerobat_gym" / "main.py").exists():
-        step("error: aerobat_gym/main.py does not exist yet, so there is no main job to run")
-        return 1
-    step("running the main job")
-    return call([PYTHON, "-m", "aerobat_gym.main", *extra], check=False)
+    """The main job: the shipped PPO agents against the paper's controller (evaluate.py)."""
+    step("running the main job: shipped PPO agents vs the paper's controller")
+    return call([PYTHON, "evaluate.py", "--shipped", *extra], check=False)
 
 
 def run_tests(include_slow: bool, extra: list[str]) -> int:
@@ -130,7 +128,7 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="tools/dev.py", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("setup", help="create .venv and install everything")
-    commands.add_parser("run", help="set up, then run python -m aerobat_gym.main")
+    commands.add_parser("run", help="set up, then run python evaluate.py --shipped")
     test = commands.add_parser("test", help="set up, then run pytest")
     test.add_argument("--all", action="store_true", help="include tests marked slow")
     args = parser.parse_args(argv)
