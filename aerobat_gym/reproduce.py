@@ -48,7 +48,6 @@ import argparse
 import datetime as _dt
 import json
 import math
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -66,6 +65,7 @@ from aerobat_gym.physics import Simulator
 from aerobat_gym.physics.aero import evaluate_aero
 from aerobat_gym.physics.linkage import solve_cycle, solve_linkage
 from aerobat_gym.physics.so3 import rotation_from_euler
+from aerobat_gym.studies import _io
 
 # the paper's numbers (§3.2), for side-by-side reporting only: its 12-link KS differs from ours
 PAPER_L_REF_ZP_MM = (7.8, 10.5, 6.2, 7.2)
@@ -1517,29 +1517,14 @@ def table_markdown(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() if out.returncode == 0 else None
-
-
 def existing_outputs(out_dir: str | Path) -> list[str]:
-    """Names of the reproduction's output files already present in ``out_dir``."""
-    d = Path(out_dir)
-    return [name for name in OUTPUT_FILES if (d / name).exists()]
+    """Names of the output files already present in ``out_dir``."""
+    return _io.existing_outputs(out_dir, OUTPUT_FILES)
 
 
 def default_out_dir() -> Path:
     """``results/reproduce-YYYYmmdd-HHMMSS`` (relative to the working directory)."""
-    return Path("results") / f"reproduce-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    return _io.default_out_dir("reproduce")
 
 
 def to_dict(rep: Reproduction) -> dict[str, Any]:
@@ -1646,7 +1631,7 @@ def write_outputs(
     data["meta"] = {
         "command": command,
         "aerobat_gym_version": __version__,
-        "git_commit": _git_commit(),
+        "git_commit": _io.git_commit(),
         "created": _dt.datetime.now().isoformat(timespec="seconds"),
         "wall_time_s": wall_time_s,
     }

@@ -21,7 +21,6 @@ from __future__ import annotations
 import copy
 import json
 import platform
-import subprocess
 import sys
 import time
 from collections.abc import Mapping
@@ -121,28 +120,11 @@ def ppo_kwargs(hp: Mapping[str, Any]) -> dict[str, Any]:
     return kw
 
 
-def git_hash(root: Path | None = None) -> str:
+def git_hash() -> str:
     """The repository's HEAD commit (with '-dirty' for local changes), or 'unknown'."""
-    root = root or Path(__file__).resolve().parent.parent
-    try:
-        h = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout
-        return h + ("-dirty" if dirty.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    from aerobat_gym.studies._io import git_commit
+
+    return git_commit(dirty_mark=True) or "unknown"
 
 
 def environment_info() -> dict[str, str]:

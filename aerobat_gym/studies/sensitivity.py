@@ -33,7 +33,6 @@ import argparse
 import datetime as _dt
 import json
 import math
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -46,6 +45,7 @@ from aerobat_gym import __version__
 from aerobat_gym.params import FDC_NAMES, AerobatParams
 from aerobat_gym.physics.aero import evaluate_aero
 from aerobat_gym.physics.linkage import JOINT_NAMES, solve_cycle, solve_linkage
+from aerobat_gym.studies import _io
 
 #: Files one study writes into its output folder.
 PATHS_PNG = "sensitivity_paths.png"
@@ -463,29 +463,14 @@ def plot_metrics(result: SensitivityResult, path: str | Path) -> Path:
 
 
 # output folder and command line
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() if out.returncode == 0 else None
-
-
 def existing_outputs(out_dir: str | Path) -> list[str]:
-    """Names of the study's output files already present in ``out_dir``."""
-    d = Path(out_dir)
-    return [name for name in OUTPUT_FILES if (d / name).exists()]
+    """Names of the output files already present in ``out_dir``."""
+    return _io.existing_outputs(out_dir, OUTPUT_FILES)
 
 
 def default_out_dir() -> Path:
     """``results/sensitivity-YYYYmmdd-HHMMSS`` (relative to the working directory)."""
-    return Path("results") / f"sensitivity-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    return _io.default_out_dir("sensitivity")
 
 
 def write_outputs(
@@ -519,7 +504,7 @@ def write_outputs(
     data["meta"] = {
         "command": command,
         "aerobat_gym_version": __version__,
-        "git_commit": _git_commit(),
+        "git_commit": _io.git_commit(),
         "created": _dt.datetime.now().isoformat(timespec="seconds"),
         "wall_time_s": wall_time_s,
     }
