@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-SETTLE_BAND_DEG = 2.0  # settling: |pitch error| stays below this from then on
+SETTLE_BAND_DEG = 2.0  # settling: |wingbeat-mean pitch error| stays below this from then on
+WINGBEAT_S = 0.1  # 10 Hz flapping
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -207,15 +208,22 @@ def run_episode(env, policy, seed: int) -> dict[str, Any]:
         effort.append(float(np.mean(np.abs(action))))
         reason = info.get("termination_reason", "") if terminated else ""
     err_deg = np.degrees(np.asarray(err, dtype=float))
-    outside = np.nonzero(np.abs(err_deg) > SETTLE_BAND_DEG)[0]
+    # settling on the wingbeat-mean error: the body swings ~45 deg within every 0.1 s wingbeat
+    # (docs/reproduction.md), so the instantaneous error never stays inside a 2 deg band
+    dt = float(t[1] - t[0]) if len(t) > 1 else WINGBEAT_S
+    win = max(1, round(WINGBEAT_S / dt))
+    mean_err = (
+        np.convolve(err_deg, np.ones(win) / win, mode="valid") if len(err_deg) >= win else err_deg
+    )
+    outside = np.nonzero(np.abs(mean_err) > SETTLE_BAND_DEG)[0]
     if terminated:
         settle = math.nan
     elif outside.size == 0:
         settle = 0.0
-    elif outside[-1] == len(err_deg) - 1:
+    elif outside[-1] == len(mean_err) - 1:
         settle = math.nan  # never settled
     else:
-        settle = float(t[outside[-1] + 1])
+        settle = float(t[outside[-1] + win])  # end of the first wingbeat window inside the band
     return {
         "seed": seed,
         "return": float(total),
@@ -246,7 +254,7 @@ def markdown_table(summary: dict[str, dict[str, float]], env_id: str, seeds: lis
         ("return", "mean return", "{:.3f}"),
         ("pitch_rmse_deg", "pitch RMSE (deg)", "{:.2f}"),
         ("pitch_max_dev_deg", "max pitch dev. (deg)", "{:.2f}"),
-        ("settling_time_s", "settling time (s)", "{:.2f}"),
+        ("settling_time_s", "settling time (s, wingbeat mean)", "{:.2f}"),
         ("survived", "survival", "{:.0%}"),
         ("mean_fdc_effort", "mean FDC effort |a|", "{:.3f}"),
     ]
@@ -282,8 +290,8 @@ def plots(results: dict[str, list[dict[str, Any]]], out: Path, env_id: str) -> l
                 lw=1,
                 label=name if j == 0 else None,
             )
-    ref = next(iter(results.values()))[0]["_trace"]
-    ax.plot(ref["t"], ref["ref_deg"], "k--", lw=1, label="reference (first seed)")
+    ref = max((r["_trace"] for rows in results.values() for r in rows), key=lambda tr: len(tr["t"]))
+    ax.plot(ref["t"], ref["ref_deg"], "k--", lw=1, label="reference")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("pitch (deg)")
     ax.set_title(f"{env_id}: pitch, one line per seed")

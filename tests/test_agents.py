@@ -215,3 +215,22 @@ def test_baseline_meets_its_return_threshold_on_fixed_seeds():
     assert np.mean([ep["return"] for ep in base]) > -400.0
     assert np.mean([ep["return"] for ep in still]) < -800.0
     env.close()
+
+
+@pytest.mark.parametrize("task", ["PitchHold-v0", "GustRejection-v0"])
+def test_shipped_models_load_and_act(task):
+    from evaluate import RunPolicy
+
+    folder = TRAINED / task
+    for f in ("model.zip", "vecnormalize.pkl", "config.yaml"):
+        assert (folder / f).is_file(), f"shipped agent file missing: {folder / f}"
+    pol = RunPolicy(folder)
+    env = gym.make(pol.config["env_id"], **pol.env_kwargs)
+    obs, _ = env.reset(seed=123)
+    for _ in range(10):
+        act, _ = pol.predict(obs)
+        assert env.action_space.contains(act)
+        obs, _, terminated, truncated, _ = env.step(act)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    env.close()

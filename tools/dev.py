@@ -11,7 +11,7 @@ Standard library only, so it runs before anything is installed.
 Environment:
     AEROBAT_TORCH_SPEC  torch requirement to install (default "torch==2.13.0").
     AEROBAT_SKIP_TORCH  set to 1 to leave torch alone.
-    CI                  "true" on CI; only reported, the selection is the same everywhere.
+    CI                  "true" on CI: `test` then includes the tests marked slow.
 """
 
 from __future__ import annotations
@@ -106,10 +106,13 @@ def run_main(extra: list[str]) -> int:
 
 
 def run_tests(include_slow: bool, extra: list[str]) -> int:
-    # Locally and on CI alike: skip slow tests unless --all. Extra args come last, so a
+    # Locally: skip slow tests unless --all. On CI (CI=true) the slow ones run too: they are
+    # the end-to-end train/evaluate run and fit CI's budget. Extra args come last, so a
     # caller's own `-m` wins over ours.
+    on_ci = os.environ.get("CI") == "true"
+    include_slow = include_slow or on_ci
     selection = [] if include_slow else ["-m", "not slow"]
-    where = "on CI" if os.environ.get("CI") == "true" else "locally"
+    where = "on CI" if on_ci else "locally"
     scope = "all tests" if include_slow else "tests not marked slow"
     step(f"running {scope} {where}")
     code = call([PYTHON, "-m", "pytest", *selection, *extra], check=False)
