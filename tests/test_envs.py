@@ -503,14 +503,15 @@ def test_record_video() -> None:
 
     from gymnasium.wrappers import RecordVideo
 
-    with tempfile.TemporaryDirectory() as folder:
-        env = RecordVideo(gym.make("Aerobat/PitchHold-v0", render_mode="rgb_array"), folder)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "videos"  # a new folder: RecordVideo warns about existing ones
+        env = RecordVideo(gym.make("Aerobat/PitchHold-v0", render_mode="rgb_array"), str(folder))
         env.reset(seed=0)
         for _ in range(5):
             if env.step(env.action_space.sample())[2]:
                 break
         env.close()
-        assert list(Path(folder).glob("*.mp4"))
+        assert list(folder.glob("*.mp4"))
 
 
 def test_docstring_action_table_matches_the_box():
