@@ -45,7 +45,6 @@ reproduction is refused (exit code 2) unless ``--force``.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import math
 import sys
@@ -57,7 +56,6 @@ from typing import Any
 
 import numpy as np
 
-from aerobat_gym import __version__
 from aerobat_gym.control import PitchController
 from aerobat_gym.control import defaults as shipped
 from aerobat_gym.params import FDC_NAMES, AerobatParams
@@ -1628,13 +1626,7 @@ def write_outputs(
     (d / TABLE_MD).write_text("\n".join(md), encoding="utf-8")
     paths["table_md"] = d / TABLE_MD
     data = to_dict(rep)
-    data["meta"] = {
-        "command": command,
-        "aerobat_gym_version": __version__,
-        "git_commit": _io.git_commit(),
-        "created": _dt.datetime.now().isoformat(timespec="seconds"),
-        "wall_time_s": wall_time_s,
-    }
+    data["meta"] = _io.provenance(command, wall_time_s)
     (d / DATA_JSON).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     paths["data_json"] = d / DATA_JSON
     return paths

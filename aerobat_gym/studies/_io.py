@@ -44,3 +44,16 @@ def existing_outputs(out_dir: str | Path, names: Iterable[str]) -> list[str]:
 def default_out_dir(prefix: str) -> Path:
     """``results/<prefix>-YYYYmmdd-HHMMSS`` (relative to the working directory)."""
     return Path("results") / f"{prefix}-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+
+
+def provenance(command: str, wall_time_s: float) -> dict[str, object]:
+    """The ``meta`` block a study writes next to its results."""
+    from aerobat_gym import __version__
+
+    return {
+        "command": command,
+        "aerobat_gym_version": __version__,
+        "git_commit": git_commit(),
+        "created": _dt.datetime.now().isoformat(timespec="seconds"),
+        "wall_time_s": wall_time_s,
+    }
