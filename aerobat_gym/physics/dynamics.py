@@ -149,8 +149,11 @@ def wing_links(side, th_h, th_r, w_h, w_r, l3c, l3cd, l3cdd, g, mp, out):
 
 
 @njit(cache=True)
-def spring_forces(side, th_h, th_r, w_h, w_r, ks, lens, lensd, g, mp, Qw, F_out):
+def spring_forces(th_h, th_r, w_h, w_r, ks, lens, lensd, g, mp, Qw, F_out):
     """Spring-damper coupling at KS joints 4 and 10 for one wing [MODEL §6].
+
+    Worked in the wing's own KS plane, where both wings are alike (mirroring keeps distances
+    and dot products), so the side does not enter.
 
     Args:
         ks: (4,) KS humerus and radius angles th5, th6 (rad) and their rates (rad/s).
@@ -217,7 +220,6 @@ def spring_forces(side, th_h, th_r, w_h, w_r, ks, lens, lensd, g, mp, Qw, F_out)
     Qw[0] += -mey * fx + mex * fy
     Qw[1] += -mby * fx + mbx * fy
     F_out[1, 0], F_out[1, 1] = fx, fy
-    _ = side
     return energy
 
 
@@ -377,7 +379,6 @@ def assemble(
             wi0 = omega[0] + side * wj
             wi1 = omega[1]
             wi2 = omega[2]
-            al0 = 0.0
             al1 = side * wj * omega[2]
             al2 = -side * wj * omega[1]
             Iw0 = Ib[0, 0] * wi0 + Ib[0, 1] * wi1 + Ib[0, 2] * wi2
@@ -386,7 +387,6 @@ def assemble(
             T0 = -(Ib[0, 1] * al1 + Ib[0, 2] * al2) - (wi1 * Iw2 - wi2 * Iw1)
             T1 = -(Ib[1, 1] * al1 + Ib[1, 2] * al2) - (wi2 * Iw0 - wi0 * Iw2)
             T2 = -(Ib[2, 1] * al1 + Ib[2, 2] * al2) - (wi0 * Iw1 - wi1 * Iw0)
-            _ = al0
             f[7] += T0
             f[8] += T1
             f[9] += T2
@@ -395,11 +395,10 @@ def assemble(
     energy = 0.0
     Qs = ws_I[0, 0:2]
     for w in range(2):
-        side = 1.0 if w == 0 else -1.0
         jh = WING_COL[w]
         Qs[0] = 0.0
         Qs[1] = 0.0
-        energy += spring_forces(side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1],
+        energy += spring_forces(th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1],
                                 ks[w], lens[w], lensd[w], g, mp, Qs, spring_F[w])  # fmt: skip
         f[jh] += Qs[0]
         f[jh + 1] += Qs[1]
@@ -494,8 +493,7 @@ def energetics(p_world, v_world, th, thd, R, omega, ks, lens, lensd, g, mp, out)
     Qs = np.zeros(2)
     Fs = np.empty((2, 2))
     for w in range(2):
-        side = 1.0 if w == 0 else -1.0
-        pot += spring_forces(side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], ks[w],
+        pot += spring_forces(th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], ks[w],
                              lens[w], lensd[w], g, mp, Qs, Fs)  # fmt: skip
     out[0:3] = P
     out[3:6] = L_ang

@@ -214,6 +214,17 @@ def derivative(y, R, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy):
     return True
 
 
+@njit(cache=True, inline="always")
+def _stage_state(y0, dy, K, c, h, R0, yk, theta, Eh, Rk):
+    """RKMK stage input: yk = y0 + c h dy, Rk = R0 exp([c h K]x) (theta holds c h K)."""
+    for i in range(NY):
+        yk[i] = y0[i] + c * h * dy[i]
+    for i in range(3):
+        theta[i] = c * h * K[i]
+    exp_so3(theta, Eh)
+    matmul3(R0, Eh, Rk)
+
+
 @njit(cache=True)
 def rk_step(state, ref, wind, kin, lo, hi, g, mp, strips, ws, sc):
     """Advance one robot's state (STATE_SIZE,) by one step of kin[K_DT] seconds, in place.
@@ -245,21 +256,11 @@ def rk_step(state, ref, wind, kin, lo, hi, g, mp, strips, ws, sc):
     kinematic_inputs(1, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
     if not solve_ks(crank, lens, lensd, qks, ks, kin, g, ws):
         return LINKAGE_FAILED
-    for i in range(NY):
-        yk[i] = y0[i] + 0.5 * h * dy1[i]
-    for i in range(3):
-        theta[i] = 0.5 * h * K1[i]
-    exp_so3(theta, Eh)
-    matmul3(R0, Eh, Rk)
+    _stage_state(y0, dy1, K1, 0.5, h, R0, yk, theta, Eh, Rk)
     if not derivative(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy2):
         return NOT_SPD
     dexpinv_right(theta, yk[14:17], K2)
-    for i in range(NY):
-        yk[i] = y0[i] + 0.5 * h * dy2[i]
-    for i in range(3):
-        theta[i] = 0.5 * h * K2[i]
-    exp_so3(theta, Eh)
-    matmul3(R0, Eh, Rk)
+    _stage_state(y0, dy2, K2, 0.5, h, R0, yk, theta, Eh, Rk)
     if not derivative(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy3):
         return NOT_SPD
     dexpinv_right(theta, yk[14:17], K3)
@@ -267,12 +268,7 @@ def rk_step(state, ref, wind, kin, lo, hi, g, mp, strips, ws, sc):
     kinematic_inputs(2, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
     if not solve_ks(crank, lens, lensd, qks, ks, kin, g, ws):
         return LINKAGE_FAILED
-    for i in range(NY):
-        yk[i] = y0[i] + h * dy3[i]
-    for i in range(3):
-        theta[i] = h * K3[i]
-    exp_so3(theta, Eh)
-    matmul3(R0, Eh, Rk)
+    _stage_state(y0, dy3, K3, 1.0, h, R0, yk, theta, Eh, Rk)
     if not derivative(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, strips, ws, dy4):
         return NOT_SPD
     dexpinv_right(theta, yk[14:17], K4)

@@ -368,7 +368,8 @@ def ks_solve_cycle(th1s, lens, g, lens_nominal, tol, max_iter, q_out, res_out):
 @njit(cache=True)
 def ks_joints(th1, q, lens, g, out):
     """KS-plane joint positions, m: out (11, 2) in the order of :data:`JOINT_NAMES`."""
-    th2, th3, th5, th6, th8, th9 = q[0], q[1], q[2], q[3], q[4], q[5]
+    # link 4 and link 6 (q[1], q[5]) enter only through their end joints
+    th2, th5, th6, th8 = q[0], q[2], q[3], q[4]
     l3b, l3c, l5a, l5b = lens[0], lens[1], lens[2], lens[3]
     s3 = math.sin(g[G_ALPHA3])
     c3 = math.cos(g[G_ALPHA3])
@@ -394,7 +395,6 @@ def ks_joints(th1, q, lens, g, out):
     out[9, 0], out[9, 1] = out[8, 0] + x, out[8, 1] + y  # joint 10 (link 6 - radius)
     x, y = _rot(th6, g[G_L7A], 0.0)
     out[10, 0], out[10, 1] = out[8, 0] + x, out[8, 1] + y  # radius tip
-    _ = th3 + th9  # link 4 and link 6 enter via their end joints
 
 
 #: Joint names of :func:`ks_joints`, in order.

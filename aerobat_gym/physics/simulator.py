@@ -15,7 +15,6 @@ index raw state. Example:
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -438,8 +437,3 @@ class Simulator:
         if time is not None:
             self._steps = round(time / self.dt)
             self.time = self._steps * self.dt
-
-
-def default_num_threads() -> int:
-    """Threads numba uses for batches (NUMBA_NUM_THREADS or the core count)."""
-    return int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1))
