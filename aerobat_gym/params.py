@@ -786,6 +786,57 @@ class InflowParams:
         return math.pi * self.span**2 / 4.0
 
 
+@dataclass(frozen=True)
+class FeatheringParams:
+    """Passive feathering: each plate (membrane) turns about its bone by theta against a
+    torsional spring and damper (the membrane's tension), driven by the aerodynamic moment of
+    its chordwise elements about the bone (docs/feathering.md) [ours; numbers from
+    docs/as_built_wing_sources.md §2].
+
+        I theta'' + c theta' + k theta = M_aero(theta, theta', flow)
+
+    One angle per plate (humerus and radius plate of each wing), each a state. theta > 0 turns
+    the trailing edge up (the leading edge down) on either wing, as the load of a downstroke
+    does. The membrane is massless (its inertial twist at stroke reversal is left out, as the
+    quasi-steady aerodynamics leaves out added-mass forces); I is the apparent inertia of the
+    air, pi rho (c/2)^4 (1/8 + a^2) per unit span for a plate pitching about the point a
+    semichords behind its mid-chord (Theodorsen), 9 pi rho c^4 / 128 about the leading edge.
+    The aerodynamic damping comes from the elements themselves (the turning plate's velocity).
+    Off by default; on with ``feathering.enabled = true``. As the stiffness grows the twist
+    falls as 1/k, to the rigid plate.
+
+    * ``stiffness_radius`` 0.04 N m/rad (range 0.02-0.09): a mid-stroke twist of about 30 deg at
+      4 m/s on the radius plate (Cauchy number 0.4), inside the 0.01-0.2 N m/rad of a 50 um
+      skin at 30-100 kPa pretension [§2].
+    * ``stiffness_humerus`` 0.002 N m/rad (range 0.001-0.005): the same Cauchy number at the
+      humerus plate's speed and span [§2].
+    * ``damping_ratio`` 0.05 (range 0.02-0.1): structural damping of polymer membranes, on
+      top of the aerodynamic damping [§2].
+    """
+
+    enabled: bool = False
+    stiffness_humerus: float = 0.002  # N m/rad [docs/as_built_wing_sources.md §2]
+    stiffness_radius: float = 0.04  # N m/rad [docs/as_built_wing_sources.md §2]
+    damping_ratio: float = 0.05  # 1 [docs/as_built_wing_sources.md §2]
+
+    def __post_init__(self) -> None:
+        _require(
+            isinstance(self.enabled, bool), "FeatheringParams.enabled", self.enabled,
+            "true or false",
+        )  # fmt: skip
+        for n in ("stiffness_humerus", "stiffness_radius"):
+            v = getattr(self, n)
+            _require(
+                _is_number(v) and 1e-5 <= v <= 10.0, f"FeatheringParams.{n}", v,
+                "[1e-5, 10] N m/rad (the radius plate: 0.02-0.09)",
+            )  # fmt: skip
+        z = self.damping_ratio
+        _require(
+            _is_number(z) and math.isfinite(z) and 0.0 <= z <= 2.0,
+            "FeatheringParams.damping_ratio", z, "[0, 2] (membranes: 0.02-0.1)",
+        )  # fmt: skip
+
+
 #: Default physics step by coupling model, s [ours; the time-step studies are docs/timestep.md].
 #: Both divide the wingbeat (0.1 s) and the 50 and 100 Hz control periods.
 DEFAULT_DT = {
@@ -920,6 +971,7 @@ class AerobatParams:
     coupling: CouplingParams = field(default_factory=CouplingParams)
     aero: AeroParams = field(default_factory=AeroParams)
     inflow: InflowParams = field(default_factory=InflowParams)
+    feathering: FeatheringParams = field(default_factory=FeatheringParams)
     world: WorldParams = field(default_factory=WorldParams)
     body_drag: BodyDragParams = field(default_factory=BodyDragParams)
     sim: SimParams = field(default_factory=SimParams)

@@ -188,6 +188,25 @@ def element_table(ap: AeroParams) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
+def feather_inertia(ap: AeroParams) -> tuple[float, float]:
+    """Apparent (air) inertia of the humerus and radius plates about their bones, kg m^2
+    (docs/feathering.md): per strip pi rho (c/2)^4 (1/8 + a^2) ds, a plate of chord c pitching
+    about the bone a semichords from its mid-chord (Theodorsen's apparent mass; 9 pi rho c^4 ds
+    / 128 with the bone at the leading edge), summed over the strips of each plate."""
+    t = element_table(ap)
+    out = [0.0, 0.0]
+    nc = ap.n_chordwise
+    for first in range(0, t.shape[0], nc):
+        row = t[first]
+        c = row[E.chord]
+        mid = float(np.mean(t[first : first + nc, E.chord_position]))
+        a = mid / (0.5 * c) if c > 0.0 else 0.0
+        out[int(row[E.segment])] += (
+            math.pi * ap.rho * (0.5 * c) ** 4 * (0.125 + a * a) * row[E.strip_width]
+        )
+    return out[0], out[1]
+
+
 # --- kernel ------------------------------------------------------------------------------------
 # The element loop has no library calls, so that numba compiles it to SIMD code (numba ships no
 # vector math library): atan2 and Dickinson's sin/cos are polynomials accurate to round-off
@@ -253,6 +272,7 @@ AERO_OUT = Layout(
         ("q_humerus", 1, "N m", "its generalized force on the humerus angle"),
         ("q_radius", 1, "N m", "its generalized force on the radius angle"),
         ("alpha", 1, "rad", "angle of attack, folded into [0, pi/2]"),
+        ("q_feather", 1, "N m", "its generalized force on its plate's feathering angle"),
     ],
 )
 AO = AERO_OUT.at
@@ -358,13 +378,14 @@ def _normal_coefficient(a):
 
 
 #: Per-wing constants of the element loop (:func:`_wing_constants`): side, the links' rotations,
-#: elbow and FDC terms, body velocity and rates, air.
+#: elbow and FDC terms, body velocity and rates, air, and per plate (humerus h, radius r) the
+#: feathering's cos(theta), side * sin(theta) and rate theta'.
 WING_CONSTANTS = Layout(
     "wing constants",
     [(n, 1) for n in (
         "side", "ch", "sh", "cr", "sr", "p5x", "p5y", "dlx", "dly", "ex", "ey", "eb", "l3s", "x0",
         "wh", "wr", "l3cd", "v0", "v1", "v2", "o0", "o1", "o2", "u0", "u1", "u2", "half_rho",
-        "cscale", "cfric",
+        "cscale", "cfric", "cfh", "sfh", "wfh", "cfr", "sfr", "wfr",
     )],
 )  # fmt: skip
 W = WING_CONSTANTS.at
@@ -383,6 +404,8 @@ def _element_loop(wc, e, o):
     o0, o1, o2 = wc[W.o0], wc[W.o1], wc[W.o2]
     wb0, wb1, wb2 = wc[W.u0], wc[W.u1], wc[W.u2]
     half_rho, cscale, cfric = wc[W.half_rho], wc[W.cscale], wc[W.cfric]
+    cfh, sfh, wfh = wc[W.cfh], wc[W.sfh], wc[W.wfh]
+    cfr, sfr, wfr = wc[W.cfr], wc[W.sfr], wc[W.wfr]
     B = EL_BLOCK
     for k in range(min(int(e[EL_COUNT]), B)):
         y = e[EL.span_position * B + k]
@@ -402,10 +425,20 @@ def _element_loop(wc, e, o):
         # KS-plane velocity of the point from joint motion
         vk1 = dh1 * w_h + dr1 * w_r + dlx * l3c_dot
         vk2 = dh2 * w_h + dr2 * w_r + dly * l3c_dot
+        # span direction (0, side e1, e2); normal n = e_x x e_s = (0, -e2, side e1)
+        esy = side * e1
+        esz = e2
+        # the plate feathered by theta about its bone: chord e_c = cf e_x - sf n and normal
+        # n' = cf n + sf e_x (cf = cos theta, sf = side sin theta); the element centre sits d
+        # along e_c from the bone (d = its chordwise position, < 0 behind the bone)
+        cf = cfh if prox else cfr
+        sf = sfh if prox else sfr
+        wf = wfh if prox else wfr
+        d = e[EL.chord_position * B + k]
         # body coordinates of the element centre
-        xm = x0 + e[EL.chord_position * B + k]
-        ym = side * p1
-        zm = p2
+        xm = x0 + d * cf
+        ym = side * p1 + d * sf * esz
+        zm = p2 - d * sf * esy
         # velocity of the element centre (body coords): v_lin + omega x r + joint motion
         vx = v0 + o1 * zm - o2 * ym
         vy = v1 + o2 * xm - o0 * zm + side * vk1
@@ -413,11 +446,11 @@ def _element_loop(wc, e, o):
         ux = wb0 - vx
         uy = wb1 - vy
         uz = wb2 - vz
-        # span direction (0, side e1, e2); normal n = e_x x e_s = (0, -e2, side e1)
-        esy = side * e1
-        esz = e2
-        un = -uy * esz + uz * esy  # u . n  (the spanwise part drops out)
-        uc = ux  # u . e_x
+        # u . n', u . e_c (the spanwise part drops out); the plate turning at theta' moves the
+        # element at -side d theta' n', so the air meets it at +side d theta' along n'
+        un0 = -uy * esz + uz * esy  # u . n
+        un = cf * un0 + sf * ux + side * d * wf
+        uc = cf * ux - sf * un0
         u2 = un * un + uc * uc
         umag = math.sqrt(u2)
         aun = abs(un)
@@ -435,18 +468,26 @@ def _element_loop(wc, e, o):
         keep = 1.0 - loss
         fn_mag = qk * u2 * cscale * _normal_coefficient(alpha) * keep
         fn = math.copysign(fn_mag, un) if un != 0.0 else 0.0
-        fy = -fn * esz
-        fz = fn * esy
-        o[AO.force_x * B + k] = qk * (cfric + e[EL.profile_drag * B + k]) * umag * uc
+        fc = qk * (cfric + e[EL.profile_drag * B + k]) * umag * uc
+        # F = fn n' + fc e_c in body axes: fn_n along n, the rest along e_x
+        fn_n = fn * cf - fc * sf
+        fy = -fn_n * esz
+        fz = fn_n * esy
+        o[AO.force_x * B + k] = fc * cf + fn * sf
         o[AO.force_y * B + k] = fy
         o[AO.force_z * B + k] = fz
-        # the loaded part eta c runs back from the leading edge: its Rayleigh point lies
-        # (1 - eta) c / 2 ahead of where the whole plate's would
-        o[AO.point_x * B + k] = xm + 0.5 * loss * c - keep * w
-        o[AO.point_y * B + k] = ym
-        o[AO.point_z * B + k] = zm
+        # the point of action lies delta along e_c from the element centre: the loaded part
+        # eta c runs back from the leading edge, so its Rayleigh point lies (1 - eta) c / 2
+        # ahead of where the whole plate's would
+        delta = 0.5 * loss * c - keep * w
+        o[AO.point_x * B + k] = xm + delta * cf
+        o[AO.point_y * B + k] = ym + delta * sf * esz
+        o[AO.point_z * B + k] = zm - delta * sf * esy
+        # feathering: d r / d theta = -side s n' at the point s = d + delta along e_c
+        o[AO.q_feather * B + k] = -side * (d + delta) * fn
         # joint torques: (d r / d th) . F with d r / d th = (0, side d1, d2) (wing links turn
-        # about axes parallel to body x, so the chordwise position does not enter)
+        # about axes parallel to body x, so the chordwise position does not enter, and the
+        # feathered point's offset along n adds a part along e_s, which F has none of)
         o[AO.q_humerus * B + k] = side * dh1 * fy + dh2 * fz
         o[AO.q_radius * B + k] = side * dr1 * fy + dr2 * fz
         o[AO.alpha * B + k] = alpha
@@ -454,7 +495,7 @@ def _element_loop(wc, e, o):
 
 @njit(cache=True, inline="always")
 def _wing_constants(side, th_h, th_r, w_h, w_r, l3c, l3c_dot, v_lin_body, omega_body,
-                    wind_body, g, rho, cscale, cfric, wc):  # fmt: skip
+                    wind_body, g, rho, cscale, cfric, fh, fr, fhd, frd, wc):  # fmt: skip
     """The per-wing constants of the element loop into wc (WING_CONSTANTS.size,)."""
     s3 = g[G.sin_alpha3]
     c3 = g[G.cos_alpha3]
@@ -483,12 +524,18 @@ def _wing_constants(side, th_h, th_r, w_h, w_r, l3c, l3c_dot, v_lin_body, omega_
     half_rho = 0.5 * rho
     wc[W.half_rho] = half_rho
     wc[W.cscale], wc[W.cfric] = cscale, cfric
+    # the rigid plate (theta = 0) without trigonometry: cos 0 = 1 and sin 0 = 0 exactly
+    wc[W.cfh] = math.cos(fh) if fh != 0.0 else 1.0
+    wc[W.sfh] = side * math.sin(fh) if fh != 0.0 else 0.0
+    wc[W.cfr] = math.cos(fr) if fr != 0.0 else 1.0
+    wc[W.sfr] = side * math.sin(fr) if fr != 0.0 else 0.0
+    wc[W.wfh], wc[W.wfr] = fhd, frd
 
 
 @njit(cache=True)
 def aero_wing(
     side, th_h, th_r, w_h, w_r, l3c, l3c_dot, v_lin_body, omega_body, wind_body, g, el, rho,
-    cscale, cfric, j_h, Q, wc, o, out,
+    cscale, cfric, j_h, Q, wc, o, out, fh=0.0, fr=0.0, fhd=0.0, frd=0.0, Qf=None, j_f=0,
 ):  # fmt: skip
     """Element forces of one wing and their generalized forces (accumulated into ``Q``).
 
@@ -507,11 +554,16 @@ def aero_wing(
             (N m), [7:10] += moment about the body CoM (body coords).
         wc: (AERO_WC_SIZE,) and o: (AO_SIZE,) scratch.
         out: (AO_ROWS, n) receives per element the force (N, body coordinates), its point of
-            action (m), the generalized forces on th_h and th_r (N m) and the angle of attack
-            (rad); (AO_ROWS, 0) to skip them.
+            action (m), the generalized forces on th_h and th_r (N m), the angle of attack
+            (rad) and the generalized force on its plate's feathering angle (N m);
+            (AO_ROWS, 0) to skip them.
+        fh, fr: feathering angles of the humerus and radius plates, rad (> 0: trailing edge
+            up); fhd, frd: their rates, rad/s (docs/feathering.md).
+        Qf: accumulator of the aerodynamic moments on the feathering angles (N m): [j_f] +=
+            the humerus plate's, [j_f + 1] += the radius plate's (None: not kept).
     """
     _wing_constants(side, th_h, th_r, w_h, w_r, l3c, l3c_dot, v_lin_body, omega_body,
-                    wind_body, g, rho, cscale, cfric, wc)  # fmt: skip
+                    wind_body, g, rho, cscale, cfric, fh, fr, fhd, frd, wc)  # fmt: skip
     B = EL_BLOCK
     first = 0
     for j in range(el.shape[0]):
@@ -533,6 +585,12 @@ def aero_wing(
             Q[7] += ym * fz - zm * fy
             Q[8] += zm * fx - xq * fz
             Q[9] += xq * fy - ym * fx
+        if Qf is not None:
+            for k in range(m):
+                if el[j, EL.proximal * B + k] != 0.0:
+                    Qf[j_f] += o[AO.q_feather * B + k]
+                else:
+                    Qf[j_f + 1] += o[AO.q_feather * B + k]
         if out.shape[1] > 0:
             for r in range(AO_ROWS):
                 for k in range(m):
@@ -551,6 +609,8 @@ class AeroResult:
         element_forces_body: (2, n, 3) per wing (left, right) and element, N.
         element_points_body: (2, n, 3) points of action (centres of pressure), m.
         alpha: (2, n) angles of attack, rad.
+        feather_moments: (4,) aerodynamic moments on the feathering angles of the humerus and
+            radius plates, left wing then right, N m (docs/feathering.md).
     """
 
     force_body: np.ndarray
@@ -559,6 +619,7 @@ class AeroResult:
     element_forces_body: np.ndarray
     element_points_body: np.ndarray
     alpha: np.ndarray
+    feather_moments: np.ndarray
 
     def force_world(self, R_world_body: np.ndarray) -> np.ndarray:
         """(3,) total force in world coordinates, N."""
@@ -579,6 +640,9 @@ def evaluate_aero(
     R_world_body=None,
     wind_world=None,
     params: AerobatParams | None = None,
+    feather_angles=None,
+    feather_rates=None,
+    packed=None,
 ) -> AeroResult:
     """Evaluate the blade-element model for both wings (Python entry; for tests and studies).
 
@@ -592,6 +656,11 @@ def evaluate_aero(
         R_world_body: (3, 3) attitude (default identity).
         wind_world: (3,) wind, world coordinates, m/s (default the parameters' wind).
         params: model parameters.
+        feather_angles: (4,) feathering angles of the plates th_fhL, th_frL, th_fhR, th_frR,
+            rad (> 0: trailing edge up; default 0, the rigid plate).
+        feather_rates: (4,) their rates, rad/s (default 0).
+        packed: (geometry, element table) of ``params`` (:func:`pack_geometry`,
+            :func:`pack_elements`), to skip packing them when called in a loop.
     """
     p = params or AerobatParams()
 
@@ -608,13 +677,15 @@ def evaluate_aero(
     vw = vec(v_world, 3, np.zeros(3), "v_world")
     om = vec(omega_body, 3, np.zeros(3), "omega_body")
     wind = vec(wind_world, 3, p.world.wind_world, "wind_world")
+    fa = vec(feather_angles, 4, np.zeros(4), "feather_angles")
+    fr = vec(feather_rates, 4, np.zeros(4), "feather_rates")
     R = np.eye(3) if R_world_body is None else np.asarray(R_world_body, dtype=float)
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):
         raise ValueError("R_world_body must be a finite (3, 3) rotation matrix")
-    g = pack_geometry(p)
-    el = pack_elements(p.aero)
+    g, el = packed if packed is not None else (pack_geometry(p), pack_elements(p.aero))
     out = np.zeros((2, AO_ROWS, element_count(el)))
     Q = np.zeros(10)
+    Qf = np.zeros(4)
     v_body = R.T @ vw
     wind_body = R.T @ wind
     for w, side in enumerate((1, -1)):
@@ -622,7 +693,8 @@ def evaluate_aero(
             float(side), ang[2 * w], ang[2 * w + 1], rates[2 * w], rates[2 * w + 1], l3c[w],
             l3cd[w], v_body, om, wind_body, g, el, p.aero.rho, p.aero.coefficient_scale,
             p.aero.friction_coefficient, 3 + 2 * w, Q, np.empty(AERO_WC_SIZE),
-            np.empty(AO_SIZE), out[w],
+            np.empty(AO_SIZE), out[w], fa[2 * w], fa[2 * w + 1], fr[2 * w], fr[2 * w + 1], Qf,
+            2 * w,
         )  # fmt: skip
     return AeroResult(
         force_body=Q[0:3].copy(),
@@ -635,4 +707,5 @@ def evaluate_aero(
             out[:, AO.point_x : AO.point_z + 1].transpose(0, 2, 1)
         ),
         alpha=out[:, AO.alpha].copy(),
+        feather_moments=Qf,
     )

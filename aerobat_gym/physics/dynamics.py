@@ -340,11 +340,14 @@ def _add_springs(th, thd, ks, lens, lensd, g, mp, Qs, spring_F, f):
 
 @njit(cache=True, inline="always")
 def _add_aero(v_world, th, thd, R, omega, lens, lensd, wind_world, g, mp, elements, f, ws_I, Qa,
-              aero_wc, aero_o, aero_out, inflow_body=None):  # fmt: skip
+              aero_wc, aero_o, aero_out, inflow_body=None, feather=None, Qf=None):  # fmt: skip
     """The aerodynamic generalized forces (docs/model.md §7) into Qa (NU,) and f.
 
     ``inflow_body`` (3,): the induced velocity of the wings' disk, body coordinates, m/s
-    (docs/inflow.md), added to the air velocity the wings' elements see (not the body's)."""
+    (docs/inflow.md), added to the air velocity the wings' elements see (not the body's).
+    ``feather`` (8,): the plates' feathering angles (rad) and rates (rad/s), th_fhL, th_frL,
+    th_fhR, th_frR each (docs/feathering.md); ``Qf`` (4,) receives the aerodynamic moments on
+    them (N m). None: rigid plates."""
     v_body = ws_I[1]
     wind_body = ws_I[2]
     for i in range(3):
@@ -355,6 +358,15 @@ def _add_aero(v_world, th, thd, R, omega, lens, lensd, wind_world, g, mp, elemen
             wind_body[i] += inflow_body[i]
     for w in range(2):
         side = 1.0 if w == 0 else -1.0
+        if feather is not None:
+            aero_wing(
+                side, th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], lens[w, 1],
+                lensd[w, 1], v_body, omega, wind_body, g, elements, mp[MP.rho],
+                mp[MP.coefficient_scale], mp[MP.friction_coefficient], WING_COL[w], Qa, aero_wc,
+                aero_o, aero_out[w], feather[2 * w], feather[2 * w + 1], feather[4 + 2 * w],
+                feather[5 + 2 * w], Qf, 2 * w,
+            )  # fmt: skip
+            continue
         aero_wing(
             side,
             th[2 * w],
@@ -454,6 +466,7 @@ def _add_body_drag(v_world, R, omega, wind_world, mp, f):
 def assemble(
     v_world, th, thd, R, omega, ks, lens, lensd, lensdd, wind_world, g, mp, elements, M, f,
     ws_links, ws_A, ws_I, aero_o, Qa, spring_F, aero_wc, aero_out, inflow_body=None,
+    feather=None, Qf=None,
 ):  # fmt: skip
     """Mass matrix M (10, 10) and right-hand side f (10,) of M u' = f.
 
@@ -470,6 +483,8 @@ def assemble(
             aero_out (2, AO_ROWS, n) receives its per-element loads ((2, AO_ROWS, 0) skips
             them).
         inflow_body: (3,) induced velocity the wings see, body coordinates, m/s (None: none).
+        feather: (8,) the plates' feathering angles (rad) and rates (rad/s); Qf (4,) receives
+            the aerodynamic moments on them, N m (None: rigid plates, docs/feathering.md).
 
     Returns the spring potential energy, J.
     """
@@ -594,9 +609,11 @@ def assemble(
             f[jown] += side * T0
     energy = _add_springs(th, thd, ks, lens, lensd, g, mp, ws_I[0, 0:2], spring_F, f)
     Qa[:] = 0.0
+    if Qf is not None:
+        Qf[:] = 0.0
     if mp[MP.aero_on] != 0.0:
         _add_aero(v_world, th, thd, R, omega, lens, lensd, wind_world, g, mp, elements, f, ws_I,
-                  Qa, aero_wc, aero_o, aero_out, inflow_body)  # fmt: skip
+                  Qa, aero_wc, aero_o, aero_out, inflow_body, feather, Qf)  # fmt: skip
     _add_body_drag(v_world, R, omega, wind_world, mp, f)
     # symmetrize
     for a in range(NU):

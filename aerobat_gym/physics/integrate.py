@@ -52,6 +52,8 @@ from aerobat_gym.physics.linkage import ks_solve_step
 from aerobat_gym.physics.so3 import dexpinv_right, exp_so3, matmul3, reorthonormalize
 
 WING_LINKS = ("humerus_left", "radius_left", "humerus_right", "radius_right")
+#: The four plates (membranes) of the wings, each feathering about its bone.
+PLATES = ("humerus_left", "radius_left", "humerus_right", "radius_right")
 FDC8 = tuple(f"{n}_{w}" for w in ("left", "right") for n in FDC_NAMES)
 
 #: One robot's packed state. The massed state y of the spring coupling is the leading block
@@ -74,13 +76,15 @@ STATE = Layout(
         ("inflow_mean_force", 3, "N", "wings' aero force, mean of the last revolution, body", XYZ),
         ("inflow_sum", 3, "N s", "integral of that force over the current revolution, body", XYZ),
         ("inflow_time", 1, "s", "time into the current crank revolution"),
+        ("feather_angles", 4, "rad", "feathering of the plates (> 0: trailing edge up)", PLATES),
+        ("feather_rates", 4, "rad/s", "their rates", PLATES),
     ],
 )
 S = STATE.at
 STATE_SIZE = STATE.size
 #: Width of the state of the mechanisms that are always on: the fields after it belong to
-#: opt-in mechanisms (the inflow) and stay zero while those are off, so a state of this width
-#: (saved without them) restores with them at zero.
+#: opt-in mechanisms (the inflow, the feathering) and stay zero while those are off, so a
+#: state of this width (saved without them) restores with them at zero.
 CORE_STATE_SIZE = S.inflow_velocity
 #: Size of the massed state y with spring coupling: p, v, th (4), th' (4), omega.
 NY = S.R_world_body
@@ -125,6 +129,10 @@ STEP_CONSTANTS = Layout(
         ("inflow_tau", 1, "s", "time constant of the induced velocity's lag"),
         ("inflow_area", 1, "m^2", "actuator-disk area of the inflow"),
         ("inflow_k", 1, "1", "induced-power factor: multiplies the momentum-theory velocity"),
+        ("feather_on", 1, "", "1.0: passive feathering of the plates on"),
+        ("feather_stiffness", 2, "N m/rad", "torsional spring of the humerus and radius plates"),
+        ("feather_damping", 2, "N m s/rad", "their structural dampers"),
+        ("feather_inertia", 2, "kg m^2", "their apparent (air) inertia about the bone"),
     ],
 )
 KIN = STEP_CONSTANTS.at
@@ -153,13 +161,43 @@ def fdc_transition(kp: float, kd: float, tau: float) -> np.ndarray:
     return (e * ((ch - m * sh).real * np.eye(2) + sh.real * A)).astype(float)
 
 
+#: Largest natural frequency of a feathering plate times the step that the step accepts.
+MAX_FEATHER_OMEGA_DT = 0.5
+
+
 def pack_constants(dt, crank_kd, omega_ref, fdc_kp, fdc_kd, tol, max_iter, vmax, wmax, rigid,
-                   *, fdc_vmax=math.inf, inflow=None):  # fmt: skip
+                   *, fdc_vmax=math.inf, inflow=None, feathering=None,
+                   feather_inertia=(1.0, 1.0)):  # fmt: skip
     """(KIN_SIZE,) constants of the step kernel (layout :data:`STEP_CONSTANTS`).
 
     ``fdc_vmax``: the FDC rate limit, m/s (inf: none); ``inflow``: an
-    :class:`~aerobat_gym.params.InflowParams` (None: inflow off)."""
+    :class:`~aerobat_gym.params.InflowParams` (None: inflow off); ``feathering``: a
+    :class:`~aerobat_gym.params.FeatheringParams` (None: rigid plates) with
+    ``feather_inertia`` the humerus and radius plates' inertia about their bones, kg m^2
+    (:func:`~aerobat_gym.physics.aero.feather_inertia`)."""
     on = inflow is not None and inflow.enabled
+    fon = feathering is not None and feathering.enabled
+    if fon:
+        k = (feathering.stiffness_humerus, feathering.stiffness_radius)
+        inertia = tuple(float(i) for i in feather_inertia)
+        if not all(math.isfinite(i) and i > 0.0 for i in inertia):
+            raise ValueError(f"feather_inertia must be two finite values > 0, got {inertia}")
+        c = tuple(2.0 * feathering.damping_ratio * math.sqrt(kk * ii)
+                  for kk, ii in zip(k, inertia, strict=True))  # fmt: skip
+        for name, kk, ii in zip(("humerus", "radius"), k, inertia, strict=True):
+            # RK4 follows the plate's free oscillation to 1e-3 of its frequency per step up to
+            # omega_n dt = 0.5 (and is stable to 2.8): past it the step, not the membrane,
+            # would set the twist
+            if math.sqrt(kk / ii) * dt > MAX_FEATHER_OMEGA_DT:
+                raise ValueError(
+                    f"FeatheringParams.stiffness_{name} = {kk!r} is too stiff for dt = {dt!r} "
+                    f"s: its plate's natural frequency sqrt(k / I) = {math.sqrt(kk / ii):.4g} "
+                    f"rad/s (I = {ii:.3g} kg m^2) needs omega_n dt <= {MAX_FEATHER_OMEGA_DT}; "
+                    f"valid: k <= {ii * (MAX_FEATHER_OMEGA_DT / dt) ** 2:.4g} N m/rad at this "
+                    "step, or a smaller sim.dt"
+                )
+    else:
+        k, c, inertia = (0.0, 0.0), (0.0, 0.0), (1.0, 1.0)
     return STEP_CONSTANTS.pack(
         dt=dt, crank_kd=crank_kd, omega_ref=omega_ref, fdc_kp=fdc_kp, fdc_kd=fdc_kd,
         newton_tol=tol, newton_max_iter=max_iter, max_speed=vmax, max_rate=wmax,
@@ -169,6 +207,8 @@ def pack_constants(dt, crank_kd, omega_ref, fdc_kp, fdc_kd, tol, max_iter, vmax,
         inflow_tau=inflow.time_constant if on else 1.0,
         inflow_area=inflow.disk_area if on else 1.0,
         inflow_k=inflow.induced_power_factor if on else 0.0,
+        feather_on=1.0 if fon else 0.0, feather_stiffness=k, feather_damping=c,
+        feather_inertia=inertia,
     )  # fmt: skip
 
 
@@ -483,9 +523,12 @@ def induced_velocity(force, vx, vy, vz, rho, area, k, out):
 
 
 @njit(cache=True)
-def derivative(y, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy, inflow_body=None):
+def derivative(y, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy, inflow_body=None,
+               feather=None, Qf=None):  # fmt: skip
     """dy (17,) = d/dt of y = (p, v, th, th', omega) for the massed subsystem; inflow_body
-    (3,): the induced velocity the wings see, body coordinates, m/s (None: no inflow).
+    (3,): the induced velocity the wings see, body coordinates, m/s (None: no inflow);
+    feather (8,): the plates' feathering angles and rates, and Qf (4,) receives the
+    aerodynamic moments on them, N m (None: rigid plates).
 
     Returns False if the mass matrix is not positive definite (or not finite)."""
     M = ws[0]
@@ -493,7 +536,7 @@ def derivative(y, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy, inf
     ud = ws[2]
     assemble(y[3:6], y[6:10], y[10:14], R, y[14:17], ks, lens, lensd, lensdd, wind, g, mp,
              elements, M, f, ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20], ws[28],
-             inflow_body)  # fmt: skip
+             inflow_body, feather, Qf)  # fmt: skip
     if not cholesky_solve(M, f, ud):
         return False
     dy[0:3] = y[3:6]
@@ -506,7 +549,7 @@ def derivative(y, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy, inf
 
 @njit(cache=True)
 def derivative_rigid(yb, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dyb,
-                     inflow_body=None):  # fmt: skip
+                     inflow_body=None, feather=None, Qf=None):  # fmt: skip
     """dyb (9,) = d/dt of yb = (p, v, omega) with the wings on the KS (rigid coupling).
 
     The wing angles, rates and accelerations are the KS's (``ks`` (2, 6)); the body rows of
@@ -521,7 +564,8 @@ def derivative_rigid(yb, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, 
     M = ws[0]
     f = ws[1]
     assemble(yb[3:6], th, thd, R, yb[6:9], ks, lens, lensd, lensdd, wind, g, mp, elements, M, f,
-             ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20], ws[28], inflow_body)  # fmt: skip
+             ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20], ws[28], inflow_body, feather,
+             Qf)  # fmt: skip
     Mbb = ws[17]
     rhs = ws[18]
     ub = ws[19]
@@ -693,26 +737,60 @@ def _inflow_step(state, zs, c, h, th_start, th_end):
 
 
 @njit(cache=True, inline="always")
+def _feather_rates(kin, fk, Qf, df):
+    """After a stage's derivative with the plates at fk (8,) = (angles, rates): df (8,) their
+    rates and accelerations, I theta'' = Qf - k theta - c theta' per plate (humerus plates at
+    0 and 2, radius plates at 1 and 3)."""
+    for j in range(4):
+        p = j % 2
+        spring = kin[KIN.feather_stiffness + p] * fk[j]
+        damper = kin[KIN.feather_damping + p] * fk[4 + j]
+        df[j] = fk[4 + j]
+        df[4 + j] = (Qf[j] - spring - damper) / kin[KIN.feather_inertia + p]
+
+
+@njit(cache=True, inline="always")
+def _mech_stage(inflow, feather, a, h, zs, fs, dz, df):
+    """Stage inputs of the opt-in mechanisms: zk = z0 + a h dz (the inflow), fk = f0 + a h df
+    (the feathering); each holds its state at t while its mechanism is off (the scratch is
+    shared by the robots of a batch, which may differ)."""
+    for i in range(3):
+        zs[1, i] = zs[0, i] + a * h * dz[i] if inflow else zs[0, i]
+    for i in range(8):
+        fs[1, i] = fs[0, i] + a * h * df[i] if feather else fs[0, i]
+
+
+@njit(cache=True, inline="always")
 def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, sc):
     """The RKMK4 step of :func:`rk_step` for one coupling: ``rigid`` a compile-time constant
     and ``deriv`` its derivative function. The skeleton calls ``deriv`` itself: chosen by a
-    branch, or handed on to a helper, it cost 1.5-1.7 us a step (docs/benchmarks.md)."""
+    branch, or handed on to a helper, it cost 1.5-1.7 us a step (docs/benchmarks.md).
+
+    The opt-in mechanisms (inflow, feathering) take a second path through the stages, so the
+    rigid plates without inflow run the step as before, bit for bit."""
     h = kin[KIN.dt]
     n = NY_RIGID if rigid else NY
     w0 = n - 3  # omega_body's place in y
     (y0, yk, dy1, dy2, dy3, dy4, R0, Rk, Eh, theta, K1, K2, K3, K4, crank, lens, lensd, lensdd,
-     ks, rs, ks_cache, zs) = sc  # fmt: skip
+     ks, rs, ks_cache, zs, fs) = sc  # fmt: skip
     # inflow: zs rows z0 (induced velocity at t), stage input, dz1..dz4, target, mean force,
-    # stage forces F1..F4 (rows 8..11)
+    # stage forces F1..F4 (rows 8..11); feathering: fs rows f0 (angles and rates at t), stage
+    # input, df1..df4, the stage's aerodynamic moments (row 6)
     z0 = zs[0]
     zk = zs[1]
     vt = zs[6]
     fm = zs[7]
+    fk = fs[1]
+    Qf = fs[6]
     th_start = state[S.crank_angle]
     inflow = kin[KIN.inflow_on] != 0.0
+    feather = kin[KIN.feather_on] != 0.0
+    mech = inflow or feather
     for i in range(3):
         z0[i] = state[S.inflow_velocity + i]
         fm[i] = state[S.inflow_mean_force + i]
+    for i in range(8):
+        fs[0, i] = state[S.feather_angles + i]
     _load_massed_state(rigid, state, y0)
     for i in range(3):
         for j in range(3):
@@ -722,10 +800,15 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
     if not _first_stage_ks(state, ref, kin, lo, hi, g, ws, crank, lens, lensd, lensdd, ks,
                            ks_cache, rigid):  # fmt: skip
         return ST.linkage_failed
-    if inflow:
-        _inflow_target(y0, R0, wind, mp, kin, fm, vt)
-        ok = deriv(y0, R0, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy1, z0)
-        _inflow_rates(ws, kin, vt, z0, zs[2], zs[8])
+    if mech:
+        _mech_stage(inflow, feather, 0.0, h, zs, fs, zs[2], fs[2])
+        if inflow:
+            _inflow_target(y0, R0, wind, mp, kin, fm, vt)
+        ok = deriv(y0, R0, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy1, zk, fk, Qf)
+        if inflow:
+            _inflow_rates(ws, kin, vt, zk, zs[2], zs[8])
+        if feather:
+            _feather_rates(kin, fk, Qf, fs[2])
     else:
         ok = deriv(y0, R0, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy1)
     if not ok:
@@ -736,26 +819,30 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
     if not solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, rigid):
         return ST.linkage_failed
     _stage_state(n, y0, dy1, K1, 0.5, h, R0, yk, theta, Eh, Rk)
-    if inflow:
-        for i in range(3):
-            zk[i] = z0[i] + 0.5 * h * zs[2, i]
-    if inflow:
-        _inflow_target(yk, Rk, wind, mp, kin, fm, vt)
-        ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy2, zk)
-        _inflow_rates(ws, kin, vt, zk, zs[3], zs[9])
+    if mech:
+        _mech_stage(inflow, feather, 0.5, h, zs, fs, zs[2], fs[2])
+        if inflow:
+            _inflow_target(yk, Rk, wind, mp, kin, fm, vt)
+        ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy2, zk, fk, Qf)
+        if inflow:
+            _inflow_rates(ws, kin, vt, zk, zs[3], zs[9])
+        if feather:
+            _feather_rates(kin, fk, Qf, fs[3])
     else:
         ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy2)
     if not ok:
         return ST.not_spd
     dexpinv_right(theta, yk[w0:n], K2)
     _stage_state(n, y0, dy2, K2, 0.5, h, R0, yk, theta, Eh, Rk)
-    if inflow:
-        for i in range(3):
-            zk[i] = z0[i] + 0.5 * h * zs[3, i]
-    if inflow:
-        _inflow_target(yk, Rk, wind, mp, kin, fm, vt)
-        ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy3, zk)
-        _inflow_rates(ws, kin, vt, zk, zs[4], zs[10])
+    if mech:
+        _mech_stage(inflow, feather, 0.5, h, zs, fs, zs[3], fs[3])
+        if inflow:
+            _inflow_target(yk, Rk, wind, mp, kin, fm, vt)
+        ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy3, zk, fk, Qf)
+        if inflow:
+            _inflow_rates(ws, kin, vt, zk, zs[4], zs[10])
+        if feather:
+            _feather_rates(kin, fk, Qf, fs[4])
     else:
         ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy3)
     if not ok:
@@ -766,13 +853,15 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
     if not solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, rigid):
         return ST.linkage_failed
     _stage_state(n, y0, dy3, K3, 1.0, h, R0, yk, theta, Eh, Rk)
-    if inflow:
-        for i in range(3):
-            zk[i] = z0[i] + h * zs[4, i]
-    if inflow:
-        _inflow_target(yk, Rk, wind, mp, kin, fm, vt)
-        ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy4, zk)
-        _inflow_rates(ws, kin, vt, zk, zs[5], zs[11])
+    if mech:
+        _mech_stage(inflow, feather, 1.0, h, zs, fs, zs[4], fs[4])
+        if inflow:
+            _inflow_target(yk, Rk, wind, mp, kin, fm, vt)
+        ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy4, zk, fk, Qf)
+        if inflow:
+            _inflow_rates(ws, kin, vt, zk, zs[5], zs[11])
+        if feather:
+            _feather_rates(kin, fk, Qf, fs[5])
     else:
         ok = deriv(yk, Rk, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, dy4)
     if not ok:
@@ -787,6 +876,10 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
     _store_massed_state(rigid, yk, ks, state)
     if inflow:
         _inflow_step(state, zs, c, h, th_start, crank[0])
+    if feather:
+        for i in range(8):
+            state[S.feather_angles + i] = fs[0, i] + c * (fs[2, i] + 2.0 * fs[3, i]
+                                                          + 2.0 * fs[4, i] + fs[5, i])  # fmt: skip
     return _finish_step(state, kin, theta, R0, Eh, Rk, rs, crank, lens, lensd, ks, ks_cache)
 
 
@@ -824,7 +917,7 @@ def make_stage_scratch():
         np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3),
         np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty((2, 4)), np.empty((2, 4)),
         np.empty((2, 4)), np.empty((2, 6)), np.empty((2, 3, 3)), np.full(13, np.nan),
-        np.zeros((12, 3)),
+        np.zeros((12, 3)), np.zeros((7, 8)),
     )  # fmt: skip
 
 

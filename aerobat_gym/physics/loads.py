@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aerobat_gym.params import FDC_NAMES, AerobatParams
-from aerobat_gym.physics.aero import evaluate_aero
+from aerobat_gym.physics.aero import evaluate_aero, feather_inertia, pack_elements
 from aerobat_gym.physics.dynamics import pack_mass_properties, system_com_body
 from aerobat_gym.physics.linkage import pack_geometry, solve_cycle, solve_linkage
 from aerobat_gym.physics.so3 import rotation_from_euler
@@ -87,12 +87,15 @@ class CycleLoads:
             DOWN (body y points to the left wing).
         com_body: (M, 3) system CoM in body coordinates, m.
         weight: total weight, N.
+        feather_angles: (M, 4) the plates' feathering angles in the periodic response, rad
+            (> 0: trailing edge up; zeros for rigid plates).
     """
 
     force_world: np.ndarray
     moment_com_body: np.ndarray
     com_body: np.ndarray
     weight: float
+    feather_angles: np.ndarray
 
     @property
     def mean_force_world(self) -> np.ndarray:
@@ -146,15 +149,67 @@ def held_body_loads(
     mp = pack_mass_properties(p)
     l3c = np.full(2, cycle.fdc_lengths[_I_L3C])
     n = cycle.crank.size
+    packed = (g, pack_elements(p.aero))
+
+    def aero(k, fa=None, fr=None):
+        return evaluate_aero(
+            cycle.wing_angles[k], cycle.wing_rates[k], fdc_l3c=l3c, v_world=v_world,
+            omega_body=omega_body, R_world_body=R, wind_world=wind_world, params=p,
+            feather_angles=fa, feather_rates=fr, packed=packed,
+        )  # fmt: skip
+
+    feather = (
+        _periodic_feathering(cycle, p, aero) if p.feathering.enabled else np.zeros((n, 8))
+    )
     force = np.empty((n, 3))
     moment = np.empty((n, 3))
     com = np.empty((n, 3))
     for k in range(n):
-        a = evaluate_aero(
-            cycle.wing_angles[k], cycle.wing_rates[k], fdc_l3c=l3c, v_world=v_world,
-            omega_body=omega_body, R_world_body=R, wind_world=wind_world, params=p,
-        )  # fmt: skip
+        a = aero(k, feather[k, :4], feather[k, 4:])
         com[k] = system_com_body(cycle.wing_angles[k], l3c, g, mp)
         force[k] = a.force_world(R)
         moment[k] = a.moment_about(com[k])
-    return CycleLoads(force, moment, com, p.mass.total_mass * p.world.gravity)
+    return CycleLoads(force, moment, com, p.mass.total_mass * p.world.gravity, feather[:, :4])
+
+
+#: Wingbeats the held body's feathering is integrated before its response is taken as periodic
+#: (the slowest feathering mode, k / c_aero ~ 40 1/s, decays by e^-16 in four wingbeats).
+FEATHER_CYCLES = 6
+
+
+def _periodic_feathering(cycle: WingCycle, p: AerobatParams, aero) -> np.ndarray:
+    """(M, 8) the plates' feathering angles and rates at the cycle's samples in the periodic
+    response of I theta'' + c theta' + k theta = M_aero (docs/feathering.md): RK4 with the
+    step of the samples, the stage at the half step taken at the mean of the loads' inputs
+    (the aerodynamic moment is evaluated at the neighbouring samples' wing motion), from rest,
+    over :data:`FEATHER_CYCLES` wingbeats; the last one is returned."""
+    n = cycle.crank.size
+    fp = p.feathering
+    h = 2.0 * math.pi / (p.crank.omega_ref * n)
+    inertia = np.array(feather_inertia(p.aero) * 2)
+    k = np.array((fp.stiffness_humerus, fp.stiffness_radius) * 2)
+    c = 2.0 * fp.damping_ratio * np.sqrt(k * inertia)
+
+    def rates(j, y):
+        m = aero(j, y[:4], y[4:]).feather_moments
+        return np.concatenate([y[4:], (m - k * y[:4] - c * y[4:]) / inertia])
+
+    def half(j, y):
+        # the moment at the half step: the mean of the two samples' moments at this state
+        m = 0.5 * (
+            aero(j, y[:4], y[4:]).feather_moments
+            + aero((j + 1) % n, y[:4], y[4:]).feather_moments
+        )
+        return np.concatenate([y[4:], (m - k * y[:4] - c * y[4:]) / inertia])
+
+    y = np.zeros(8)
+    out = np.empty((n, 8))
+    for _ in range(FEATHER_CYCLES):
+        for j in range(n):
+            out[j] = y
+            k1 = rates(j, y)
+            k2 = half(j, y + 0.5 * h * k1)
+            k3 = half(j, y + 0.5 * h * k2)
+            k4 = rates((j + 1) % n, y + h * k3)
+            y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return out

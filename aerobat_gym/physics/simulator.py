@@ -27,7 +27,7 @@ from aerobat_gym.layout import NamedView
 from aerobat_gym.params import FDC_NAMES, AerobatParams
 from aerobat_gym.physics import initial
 from aerobat_gym.physics import integrate as it
-from aerobat_gym.physics.aero import element_table, pack_elements
+from aerobat_gym.physics.aero import element_table, feather_inertia, pack_elements
 from aerobat_gym.physics.dynamics import MASS_PROPERTIES, pack_mass_properties
 from aerobat_gym.physics.linkage import GEOMETRY, LinkageError, pack_geometry
 from aerobat_gym.physics.readout import batch_energetics
@@ -187,6 +187,7 @@ class Simulator:
             p.dt, p.crank.kd, p.crank.omega_ref, p.fdc.kp, p.fdc.kd, p.linkage.newton_tol,
             p.linkage.newton_max_iter, p.sim.max_speed, p.sim.max_rate,
             p.coupling.model == "rigid", fdc_vmax=p.fdc.v_max, inflow=p.inflow,
+            feathering=p.feathering, feather_inertia=feather_inertia(p.aero),
         )  # fmt: skip
 
     def set_robot_params(self, index: int, params: AerobatParams) -> None:
