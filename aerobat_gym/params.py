@@ -1006,6 +1006,50 @@ class AerobatParams:
             {"aero.planform": "lab", "linkage.offset_x": -42.0 * MM, "mass.balance": None}
         )
 
+    @classmethod
+    def paper_2021(cls) -> AerobatParams:
+        """The paper's robot as docs/reproduction.md reproduces it, the model of the v1 tasks:
+        flat plates centred on their bones and the same in flow from either edge, no profile
+        drag, rigid plates (no feathering), no inflow, no body drag, and the FDC loops of
+        eq. (7) at 200 rad/s with no rate limit, at a 2.5 ms step. Every value that the
+        as-built model (:meth:`as_built`) changes is written out here, so this preset stays
+        what it is whatever the defaults become."""
+        return cls().replace(
+            {
+                "aero.plate_chord_ahead": 0.5,
+                "aero.reverse_flow": "symmetric",
+                "aero.profile_drag_coefficient": 0.0,
+                "feathering.enabled": False,
+                "inflow.enabled": False,
+                "body_drag.cda_axial": 0.0,
+                "body_drag.cda_y": 0.0,
+                "body_drag.cda_z": 0.0,
+                "fdc.kp": 200.0**2,
+                "fdc.kd": 2.0 * 200.0,
+                "fdc.v_max": math.inf,
+                "sim.dt": 1.0 / 400.0,
+            }
+        )
+
+    @classmethod
+    def as_built(cls, **overrides: Any) -> AerobatParams:
+        """The robot as built, every mechanism of docs/model_choices.md on: the plates behind
+        their bones with spar-led reverse flow and profile drag
+        (:meth:`AeroParams.as_built_overrides`), passive feathering (:class:`FeatheringParams`),
+        momentum-theory inflow (:class:`InflowParams`), a streamlined body's drag
+        (:meth:`BodyDragParams.preset`) and micro-servo FDCs (:meth:`FDCParams.micro_servo`).
+        ``overrides`` (dotted keys, as :meth:`replace`) are applied last."""
+        p = cls()
+        return p.replace(
+            {
+                **AeroParams.as_built_overrides(),
+                "feathering.enabled": True,
+                "inflow.enabled": True,
+                **BodyDragParams.preset("streamlined", p.mass),
+                **FDCParams.micro_servo(),
+            }
+        ).replace(dict(overrides))
+
     # derived values
     @property
     def dt(self) -> float:

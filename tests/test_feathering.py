@@ -207,3 +207,27 @@ def test_feathering_state_is_off_and_zero_by_default():
     sim.step(np.array(AerobatParams().linkage.fdc_nominal), 0.05)
     np.testing.assert_array_equal(sim.named.state.feather_angles, 0.0)
     assert sim.arrays.kin[0, it.KIN.feather_on] == 0.0
+
+
+def test_paper_2021_preset_is_the_v1_model():
+    """The v1 tasks' model: every mechanism of the as-built wing off. It equals the defaults
+    with their step written out, and the v1 envs run on it."""
+    import gymnasium as gym
+
+    import aerobat_gym  # noqa: F401  (registers the ids)
+
+    v1 = AerobatParams.paper_2021()
+    assert v1 == AerobatParams().replace({"sim.dt": AerobatParams().dt})
+    assert not v1.feathering.enabled and not v1.inflow.enabled
+    assert v1.aero.plate_chord_ahead == 0.5 and v1.fdc.v_max == math.inf
+    env = gym.make("Aerobat/PitchHold-v1")
+    assert env.unwrapped.sim.params == v1
+    env.close()
+
+
+def test_as_built_preset_turns_every_mechanism_on():
+    p = AerobatParams.as_built()
+    assert p.feathering.enabled and p.inflow.enabled
+    assert p.aero.plate_chord_ahead == 0.0 and p.aero.reverse_flow == "spar_led"
+    assert p.body_drag.cda_axial > 0.0 and p.fdc.v_max < math.inf
+    assert AerobatParams.as_built(**{"mass.balance": -0.01}).mass.balance == -0.01

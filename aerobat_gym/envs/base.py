@@ -208,7 +208,8 @@ class AerobatEnv(gym.Env):
     - ``reward_weights``: :class:`~aerobat_gym.envs.config.RewardWeights` or mapping.
     - ``reference_steps``, ``gusts``: task features (see the task classes); gusts may not be
       shorter than the control period.
-    - ``params``: :class:`~aerobat_gym.params.AerobatParams` of the model.
+    - ``params``: :class:`~aerobat_gym.params.AerobatParams` of the model (default
+      :meth:`~aerobat_gym.params.AerobatParams.paper_2021`, the model of the v1 tasks).
 
     Numbers are numbers: a bool or a string is refused, as is a value outside its range
     (``ValueError`` or ``TypeError`` naming the argument, the value and the valid range). An
@@ -263,7 +264,7 @@ class AerobatEnv(gym.Env):
         arguments (see the class docstring's Arguments)."""
         if params is not None and not isinstance(params, AerobatParams):
             raise TypeError(f"params must be an AerobatParams, got {type(params).__name__}")
-        return configure(cls.preset, **task_kwargs), params or AerobatParams()
+        return configure(cls.preset, **task_kwargs), params or AerobatParams.paper_2021()
 
     # properties
     @property

@@ -70,7 +70,8 @@ class AerobatBatch:
     Args:
         task: the task.
         num_robots: batch size N.
-        params: model parameters (``fdc.per_wing`` is set from the task).
+        params: model parameters (default :meth:`AerobatParams.paper_2021`; ``fdc.per_wing`` is
+            set from the task).
         parallel: spread robots over threads (Simulator default: N >= 8).
 
     Attributes:
@@ -91,7 +92,7 @@ class AerobatBatch:
         params: AerobatParams | None = None,
         parallel: bool | None = None,
     ) -> None:
-        p = params or AerobatParams()
+        p = params or AerobatParams.paper_2021()
         if p.fdc.per_wing != task.per_wing:
             p = p.replace({"fdc.per_wing": task.per_wing})
         self.task = task

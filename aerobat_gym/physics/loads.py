@@ -28,6 +28,7 @@ import numpy as np
 from aerobat_gym.params import FDC_NAMES, AerobatParams
 from aerobat_gym.physics.aero import evaluate_aero, feather_inertia, pack_elements
 from aerobat_gym.physics.dynamics import pack_mass_properties, system_com_body
+from aerobat_gym.physics.integrate import induced_velocity
 from aerobat_gym.physics.linkage import pack_geometry, solve_cycle, solve_linkage
 from aerobat_gym.physics.so3 import rotation_from_euler
 
@@ -89,6 +90,8 @@ class CycleLoads:
         weight: total weight, N.
         feather_angles: (M, 4) the plates' feathering angles in the periodic response, rad
             (> 0: trailing edge up; zeros for rigid plates).
+        inflow_world: (3,) the induced velocity the wings see, world, m/s (zeros without
+            inflow).
     """
 
     force_world: np.ndarray
@@ -96,6 +99,7 @@ class CycleLoads:
     com_body: np.ndarray
     weight: float
     feather_angles: np.ndarray
+    inflow_world: np.ndarray
 
     @property
     def mean_force_world(self) -> np.ndarray:
@@ -142,6 +146,10 @@ def held_body_loads(
             at ``pitch``: this is the quasi-steady rate derivative).
         wind_world: (3,) wind, world, m/s.
         params: model parameters (must be those the cycle was solved with).
+
+    With ``params.inflow`` on, the wings also see the induced velocity of momentum theory
+    for the cycle-mean force (docs/inflow.md), found by fixed-point iteration to 1e-4 m/s.
+    With ``params.feathering`` on, the plates take their periodic feathering response.
     """
     p = params or AerobatParams()
     R = rotation_from_euler(0.0, float(pitch), 0.0)
@@ -151,25 +159,53 @@ def held_body_loads(
     n = cycle.crank.size
     packed = (g, pack_elements(p.aero))
 
+    inflow = np.zeros(3)
+    wind = np.asarray(wind_world, dtype=float)
+
     def aero(k, fa=None, fr=None):
         return evaluate_aero(
             cycle.wing_angles[k], cycle.wing_rates[k], fdc_l3c=l3c, v_world=v_world,
-            omega_body=omega_body, R_world_body=R, wind_world=wind_world, params=p,
+            omega_body=omega_body, R_world_body=R, wind_world=wind + inflow, params=p,
             feather_angles=fa, feather_rates=fr, packed=packed,
         )  # fmt: skip
 
-    feather = (
-        _periodic_feathering(cycle, p, aero) if p.feathering.enabled else np.zeros((n, 8))
-    )
-    force = np.empty((n, 3))
-    moment = np.empty((n, 3))
-    com = np.empty((n, 3))
-    for k in range(n):
-        a = aero(k, feather[k, :4], feather[k, 4:])
-        com[k] = system_com_body(cycle.wing_angles[k], l3c, g, mp)
-        force[k] = a.force_world(R)
-        moment[k] = a.moment_about(com[k])
-    return CycleLoads(force, moment, com, p.mass.total_mass * p.world.gravity, feather[:, :4])
+    def cycle_loads():
+        feather = _periodic_feathering(cycle, p, aero) if p.feathering.enabled else np.zeros((n, 8))
+        force = np.empty((n, 3))
+        moment = np.empty((n, 3))
+        com = np.empty((n, 3))
+        for k in range(n):
+            a = aero(k, feather[k, :4], feather[k, 4:])
+            com[k] = system_com_body(cycle.wing_angles[k], l3c, g, mp)
+            force[k] = a.force_world(R)
+            moment[k] = a.moment_about(com[k])
+        return force, moment, com, feather
+
+    loads = cycle_loads()
+    if p.inflow.enabled:
+        air = R.T @ (wind - np.asarray(v_world, dtype=float))
+        target = np.zeros(3)
+        for _ in range(INFLOW_ITERATIONS):
+            induced_velocity(R.T @ loads[0].mean(axis=0), air[0], air[1], air[2], p.aero.rho,
+                             p.inflow.disk_area, p.inflow.induced_power_factor, target)  # fmt: skip
+            new = 0.5 * (inflow + R @ target)  # under-relaxed: the lift falls as v grows
+            done = np.abs(new - inflow).max() < 1e-4
+            inflow = new
+            loads = cycle_loads()
+            if done:
+                break
+        else:
+            raise RuntimeError(
+                f"held_body_loads: the inflow did not converge in {INFLOW_ITERATIONS} "
+                f"iterations (last {inflow.tolist()} m/s)"
+            )
+    force, moment, com, feather = loads
+    return CycleLoads(force, moment, com, p.mass.total_mass * p.world.gravity, feather[:, :4],
+                      inflow.copy())  # fmt: skip
+
+
+#: Fixed-point iterations of the held body's inflow at most.
+INFLOW_ITERATIONS = 60
 
 
 #: Wingbeats the held body's feathering is integrated before its response is taken as periodic
@@ -197,8 +233,7 @@ def _periodic_feathering(cycle: WingCycle, p: AerobatParams, aero) -> np.ndarray
     def half(j, y):
         # the moment at the half step: the mean of the two samples' moments at this state
         m = 0.5 * (
-            aero(j, y[:4], y[4:]).feather_moments
-            + aero((j + 1) % n, y[:4], y[4:]).feather_moments
+            aero(j, y[:4], y[4:]).feather_moments + aero((j + 1) % n, y[:4], y[4:]).feather_moments
         )
         return np.concatenate([y[4:], (m - k * y[:4] - c * y[4:]) / inertia])
 
