@@ -10,6 +10,7 @@ position box (``OPEN``).
 from __future__ import annotations
 
 import math
+import os
 import pickle
 import subprocess
 import sys
@@ -81,10 +82,22 @@ def test_registration_keeps_version_and_time_limits() -> None:
 # API checkers: no warnings at all
 @pytest.mark.parametrize("env_id", IDS)
 def test_gymnasium_check_env(env_id: str) -> None:
+    from gymnasium.utils.passive_env_checker import env_render_passive_checker
+
+    from aerobat_gym.envs.rendering import display_problem
+
     env = gym.make(env_id)
+    # check_env makes and renders every declared mode; "human" is refused on a machine that
+    # cannot open a window (tested apart), so there only the "rgb_array" mode is checked
+    headless = display_problem() is not None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped)  # also makes and renders the "human" and "rgb_array" modes
+        check_env(env.unwrapped, skip_render_check=headless)
+        if headless:
+            frames = gym.make(env_id, render_mode="rgb_array")
+            frames.reset(seed=0)
+            env_render_passive_checker(frames.unwrapped)
+            frames.close()
     env.close()
     assert [str(w.message) for w in caught] == []
 
@@ -484,12 +497,89 @@ def test_rgb_array_frames_have_the_declared_shape() -> None:
     assert len(frames) == 2 and all(f.shape == (120, 160, 3) for f in frames)
 
 
-def test_human_mode_renders_offscreen() -> None:
-    env = gym.make("Aerobat/PitchHold-v1", render_mode="human")
+@pytest.mark.skipif(sys.platform in ("darwin", "win32"), reason="X11/Wayland display variables")
+def test_human_mode_without_a_display_is_refused_at_make(monkeypatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(
+        RuntimeError, match=r"neither DISPLAY nor WAYLAND_DISPLAY.*rgb_array.*--video"
+    ):
+        gym.make("Aerobat/PitchHold-v1", render_mode="human")
+    env = gym.make("Aerobat/PitchHold-v1", render_mode="rgb_array")  # the way out works
     env.reset(seed=0)
-    assert env.step(np.zeros(4, np.float32))[0].shape == (20,)
-    assert env.render() is None
+    assert env.render().shape == (480, 480, 3)
     env.close()
+
+
+def test_human_mode_with_a_non_interactive_backend_is_refused() -> None:
+    """A display variable is not enough: matplotlib's Agg backend opens no window."""
+    code = (
+        "import gymnasium as gym, aerobat_gym\n"
+        "try:\n"
+        "    gym.make('Aerobat/PitchHold-v1', render_mode='human')\n"
+        "except RuntimeError as e:\n"
+        "    print(e)\n"
+    )
+    env = {**os.environ, "DISPLAY": ":0", "MPLBACKEND": "agg"}
+    res = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "backend 'agg' is non-interactive" in res.stdout
+    assert 'render_mode="rgb_array"' in res.stdout
+
+
+def _pose_and_renderer(**kwargs):
+    from aerobat_gym.envs.rendering import AerobatRenderer
+
+    env = AerobatEnv()
+    env.reset(seed=0)
+    pose = env._batch.pose(0)
+    return pose, lambda: AerobatRenderer(env._batch.params, **kwargs)
+
+
+def _count(frame: np.ndarray, rgb) -> int:
+    return int(np.all(frame == np.array(rgb, np.uint8), axis=-1).sum())
+
+
+def test_frame_draws_the_wind_arrow_only_with_wind() -> None:
+    from aerobat_gym.envs import rendering
+
+    pose, renderer = _pose_and_renderer()
+    calm = renderer().draw({**pose, "wind": np.zeros(3)})
+    windy = renderer().draw({**pose, "wind": np.array([0.0, 2.0, 0.0])})
+    assert _count(calm, rendering._WIND) == 0
+    assert _count(windy, rendering._WIND) > 100  # the arrow and its label
+
+
+def test_floor_is_world_fixed_it_scrolls_and_repeats_with_its_period() -> None:
+    from aerobat_gym.envs.rendering import FLOOR_TILE
+
+    pose, renderer = _pose_and_renderer()
+
+    def at(dx: float) -> np.ndarray:
+        return renderer().draw({**pose, "position": pose["position"] + [dx, 0.0, 0.0]})
+
+    here, half, period = at(0.0), at(0.5 * FLOOR_TILE), at(2.0 * FLOOR_TILE)
+    differ = lambda a, b: float(np.any(a != b, axis=-1).mean())  # noqa: E731
+    assert differ(here, half) > 0.05  # tiles moved past the robot
+    assert differ(here, period) < 0.002  # the checker's period: the same floor (edge pixels)
+
+
+def test_trail_follows_the_com_and_restarts_at_reset() -> None:
+    from aerobat_gym.envs import rendering
+
+    pose, renderer = _pose_and_renderer()
+    r = renderer()
+    alone = _count(r.draw(pose), rendering._TRAIL)
+    for k in range(1, 20):  # 0.4 s of flight at 0.5 m/s sideways and down
+        p = pose["position"] + 0.01 * k * np.array([0.0, 1.0, -1.0])
+        moved = r.draw({**pose, "time": pose["time"] + 0.02 * k, "position": p})
+    assert _count(moved, rendering._TRAIL) > alone + 50
+    again = r.draw(pose)  # an earlier time: a reset, a new trail
+    assert _count(again, rendering._TRAIL) == alone
+    assert len(r._trails[0]) == 1
 
 
 def test_wing_geometry_matches_the_planform() -> None:

@@ -187,7 +187,9 @@ class AerobatEnv(gym.Env):
     to ``gym.make`` too.
 
     ## Arguments
-    - ``render_mode``: None, "rgb_array" ((480, 480, 3) uint8 frames) or "human".
+    - ``render_mode``: None, "rgb_array" ((480, 480, 3) uint8 frames) or "human" (a window
+      at real time; refused with the reason, a ``RuntimeError``, where none can open: no
+      ``DISPLAY``/``WAYLAND_DISPLAY``, or a non-interactive matplotlib backend).
     - ``render_size``: (width, height) of frames, pixels.
     - ``control_hz`` (50): control rate, (0, 1e4] Hz; 1 / control_hz must be a multiple of
       the physics dt (``AerobatParams.dt``: 2.5 ms with the default rigid coupling).
@@ -243,6 +245,12 @@ class AerobatEnv(gym.Env):
                 f"render_mode = {render_mode!r}; valid: {self.metadata['render_modes']} or None"
             )
         self.render_size = _render_size(render_size)
+        if render_mode == "human":  # refuse now rather than draw nothing at every step
+            from aerobat_gym.envs.rendering import display_problem, human_mode_error
+
+            reason = display_problem()
+            if reason is not None:
+                raise RuntimeError(human_mode_error(reason))
         self.task = task
         self._batch = AerobatBatch(task, num_robots=1, params=params, parallel=False)
         b = self._batch
@@ -338,7 +346,7 @@ class AerobatEnv(gym.Env):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_renderer"] = None  # figures do not pickle; a new one is made on demand
+        state["_renderer"] = None  # images and windows do not pickle; a new one is made on demand
         return state
 
 

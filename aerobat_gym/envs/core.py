@@ -500,6 +500,7 @@ class AerobatBatch:
         return {
             "R": s.rotation()[i],
             "position": s.position()[i],
+            "velocity": s.body_velocity()[i],
             "crank": float(s.crank_angle()[i]),
             "fdc": s.fdc_lengths()[i],
             "wing_angles": s.wing_angles()[i],

@@ -223,7 +223,7 @@ class AerobatVectorEnv(VectorEnv):
             self._renderer = AerobatRenderer(
                 self._batch.params, "rgb_array", self.render_size, self.task.control_hz
             )
-        frames = [self._renderer.draw(self._batch.pose(i)) for i in range(self.num_envs)]
+        frames = [self._renderer.draw(self._batch.pose(i), row=i) for i in range(self.num_envs)]
         return tuple(f for f in frames if f is not None)  # "rgb_array" draws every one
 
     def close_extras(self, **kwargs: Any) -> None:
