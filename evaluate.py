@@ -7,8 +7,9 @@ mean and the interquartile mean of every metric with 95 % stratified-bootstrap i
 (rliable), over the episodes of each run and, for several runs (training seeds), over all of
 them, and the issue's target as PASS / FAIL against the paper's controller. Writes a new
 folder: per-episode CSV and JSON, report.json, report.md (the tables and verdicts), rliable's
-interval plot and pitch traces per task, and with ``--video`` one GIF per policy. Protocol,
-metric definitions, statistics and the verdict rule: docs/evaluation.md.
+interval plot and pitch traces per task, and with ``--video`` one real-time video per policy
+(MP4 with imageio-ffmpeg installed, else GIF). Protocol, metric definitions, statistics and the
+verdict rule: docs/evaluation.md.
 
 Examples::
 
@@ -143,7 +144,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument(
         "--video",
         action="store_true",
-        help="record one episode per policy (first seed) as an animated GIF",
+        help="record one episode per policy (first seed) as a video in real time: MP4 "
+        "(needs imageio-ffmpeg: pip install aerobat_gym[video]), else an animated GIF",
     )
     args = ap.parse_args(argv)
     if args.seeds is not None and args.episodes is not None:

@@ -43,7 +43,9 @@ def test_video_option_says_what_it_writes() -> None:
         [sys.executable, "evaluate.py", "--help"], cwd=ROOT, capture_output=True, text=True
     ).stdout
     help_text = " ".join(out.split())
-    assert "animated GIF" in help_text and "MP4" not in help_text
+    assert "MP4" in help_text and "imageio-ffmpeg" in help_text and "GIF" in help_text
     source = (ROOT / "agents" / "evaluation" / "run.py").read_text()  # evaluate.py's writer
-    assert '"video_"' in source and ".gif" in source and ".mp4" not in source
-    assert ".mp4" not in (ROOT / "evaluate.py").read_text()
+    assert '"video_"' in source and "write_video" in source
+    from agents.evaluation.video import FORMATS
+
+    assert FORMATS == ("mp4", "gif")  # what the help and the package docstring name

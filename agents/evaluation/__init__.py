@@ -12,6 +12,7 @@
 - :mod:`~agents.evaluation.shipped`: the layout of ``agents/trained/`` and its
   ``shipped.json`` (:func:`~agents.evaluation.shipped.write_shipped` writes it).
 - :mod:`~agents.evaluation.run`: from loaded policies to the output folder.
+- :mod:`~agents.evaluation.video`: an episode as a real-time MP4 or GIF.
 
 Output folder (new for every evaluation)::
 
@@ -24,5 +25,7 @@ Output folder (new for every evaluation)::
                                   (:func:`~agents.evaluation.report.markdown_table`)
     intervals_<Task>.png          rliable's interval-estimate plot
     pitch_<Task>.png              pitch traces of the first episodes
-    video_<Task>_<policy>.gif     with --video
+    video_<Task>_<policy>.mp4     with --video: the first seed's episode in real time
+                                  (:mod:`~agents.evaluation.video`; .gif without an MP4
+                                  encoder)
 """

@@ -379,35 +379,18 @@ def _verdict(
 
 
 def _video(env_id: str, entry: Entry, policy, seed: int, out: Path) -> Path:
-    """One episode rendered to frames, written as an animated GIF (no external encoder)."""
-    from matplotlib import animation
-    from matplotlib import pyplot as plt
+    """One episode written as a real-time video (:mod:`agents.evaluation.video`: MP4, or GIF
+    without an MP4 encoder) named ``video_<Task>_<policy>``."""
+    from agents.evaluation.video import record_episode, write_video
 
     env = make_env(env_id, entry.env_kwargs, str(entry.run), render_mode="rgb_array")
-    obs, _ = env.reset(seed=seed)
-    frames = [env.render()]
-    done = False
-    while not done:
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, term, trunc, _ = env.step(action)
-        frames.append(env.render())
-        done = term or trunc
-    env.close()
-    fig = plt.figure(figsize=(frames[0].shape[1] / 100, frames[0].shape[0] / 100), dpi=100)
-    ax = fig.add_axes((0, 0, 1, 1))
-    ax.axis("off")
-    im = ax.imshow(frames[0])
-
-    def draw(i: int) -> list:
-        im.set_data(frames[i])
-        return [im]
-
-    anim = animation.FuncAnimation(fig, draw, frames=len(frames))
+    try:
+        frames, fps, _ = record_episode(env, policy, seed)
+    finally:
+        env.close()
     name = f"{env_id.split('/')[-1]}_{entry.label}"
-    path = out / ("video_" + "".join(c if c.isalnum() or c == "-" else "_" for c in name) + ".gif")
-    anim.save(path, writer=animation.PillowWriter(fps=25))
-    plt.close(fig)
-    return path
+    stem = "video_" + "".join(c if c.isalnum() or c == "-" else "_" for c in name)
+    return write_video(frames, out / stem, fps)
 
 
 __all__ = [
