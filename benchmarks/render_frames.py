@@ -15,6 +15,8 @@ the two trees alternate for ``--rounds`` rounds and each keeps its minimum of th
 medians; the last line is the ratio before / after.
 
 Prints ``<label> first_frame_ms <ms> frame_ms <median wall> frame_cpu_ms <median cpu>``.
+``--figure PATH`` also saves this tree's frame 3 s into the flight (``docs/figures/env_frame.png``
+is made so, with ``--frames 150``).
 """
 
 from __future__ import annotations
@@ -31,8 +33,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def measure(frames: int, size: int) -> dict[str, float]:
-    """Time ``frames`` renders of one flight in this process (the tree on ``sys.path``)."""
+def measure(frames: int, size: int, figure: str | None = None) -> dict[str, float]:
+    """Time ``frames`` renders of one flight in this process (the tree on ``sys.path``); with
+    ``figure``, save the frame after 150 control steps (3 s) there as PNG."""
     import gymnasium as gym
 
     import aerobat_gym  # noqa: F401  (registers the tasks)
@@ -54,6 +57,10 @@ def measure(frames: int, size: int) -> dict[str, float]:
         frame = env.render()
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
+        if figure is not None and len(wall) == 150:
+            from PIL import Image
+
+            Image.fromarray(frame).save(figure)
     assert frame.shape == (size, size, 3)
     env.close()
     return {
@@ -63,12 +70,13 @@ def measure(frames: int, size: int) -> dict[str, float]:
     }
 
 
-def run_tree(tree: Path, frames: int, size: int) -> dict[str, float]:
+def run_tree(tree: Path, frames: int, size: int, figure: Path | None = None) -> dict[str, float]:
     """:func:`measure` in a fresh interpreter on ``tree`` (its package and its ``agents``)."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    where = None if figure is None else str(figure)
     code = (
         f"import json, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
-        f"import render_frames as r; print(json.dumps(r.measure({frames}, {size})))"
+        f"import render_frames as r; print(json.dumps(r.measure({frames}, {size}, {where!r})))"
     )
     res = subprocess.run(
         [sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True
@@ -84,12 +92,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--frames", type=int, default=200, help="frames per measurement (200)")
     ap.add_argument("--size", type=int, default=480, help="frame side, pixels (480)")
     ap.add_argument("--rounds", type=int, default=3, help="alternations with --before (3)")
+    ap.add_argument("--figure", type=Path, help="save this tree's frame at 3 s here (PNG)")
     args = ap.parse_args(argv)
     trees = {"after": ROOT} if args.before is None else {"before": args.before, "after": ROOT}
     best: dict[str, dict[str, float]] = {}
     for _ in range(args.rounds if args.before is not None else 1):
         for label, tree in trees.items():
-            got = run_tree(tree.resolve(), args.frames, args.size)
+            figure = args.figure.resolve() if args.figure and label == "after" else None
+            got = run_tree(tree.resolve(), args.frames, args.size, figure)
             print(
                 f"{label} first_frame_ms {got['first_frame_ms']:.1f} frame_ms "
                 f"{got['frame_ms']:.2f} frame_cpu_ms {got['frame_cpu_ms']:.2f}",

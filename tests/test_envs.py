@@ -582,6 +582,17 @@ def test_trail_follows_the_com_and_restarts_at_reset() -> None:
     assert len(r._trails[0]) == 1
 
 
+def test_human_window_shows_the_rgb_array_frame() -> None:
+    pose, renderer = _pose_and_renderer(size=(200, 160))
+    frame = renderer().draw(pose)
+    from aerobat_gym.envs.rendering import AerobatRenderer
+
+    window = AerobatRenderer(AerobatEnv()._batch.params, "human", (200, 160), 50.0)
+    assert window.draw(pose) is None
+    np.testing.assert_array_equal(np.asarray(window._im.get_array()), frame)
+    window.close()
+
+
 def test_wing_geometry_matches_the_planform() -> None:
     from aerobat_gym.envs.rendering import AerobatRenderer
     from aerobat_gym.physics.aero import planform_segments

@@ -60,8 +60,9 @@ VIEW_AZIMUTH_DEG = -60.0  # camera direction about world z, deg (matplotlib's vi
 VIEW_ELEVATION_DEG = 20.0  # camera above the horizontal, deg
 FLOOR_DEPTH = 0.2  # m, the drawn floor below the CoM
 # m; the checker's period (2 tiles) must exceed twice the travel between frames or the floor
-# seems to stand still or run backwards: 0.5 m is safe up to 6 m/s at 25 frames/s.
-FLOOR_TILE = 0.25
+# seems to stand still or run backwards: 1 m is safe up to 12.5 m/s at 25 frames/s (the
+# flights reach about 12 m/s).
+FLOOR_TILE = 0.5
 FLOOR_HALF_EXTENT = 0.9  # m, the floor square around the CoM (covers the view's corners)
 TRAIL_SECONDS = 1.5  # s of CoM trail drawn
 WIND_SHOWN_ABOVE = 0.05  # m/s; slower wind draws no arrow
@@ -124,8 +125,8 @@ def _nice_step(span: float) -> float:
 
 
 class _Glyphs:
-    """A monospace font's glyph masks, rendered once and pasted (Pillow lays out a line of
-    text in about 0.7 ms; pasting cached glyphs takes a tenth of that)."""
+    """A monospace font's glyph masks, rendered once; a line of text is their concatenation
+    pasted once (Pillow lays out a line in about 0.7 ms, this takes a tenth of that)."""
 
     def __init__(self, size: int) -> None:
         from matplotlib import font_manager  # DejaVu Sans Mono ships with matplotlib
@@ -134,22 +135,21 @@ class _Glyphs:
         self.font = ImageFont.truetype(path, size, layout_engine=ImageFont.Layout.BASIC)
         self.advance = round(self.font.getlength("M"))
         self.height = int(self.font.getbbox("Mg")[3])
-        self._masks: dict[str, Image.Image] = {}
+        self._masks: dict[str, np.ndarray] = {}
 
-    def mask(self, ch: str) -> Image.Image:
+    def mask(self, ch: str) -> np.ndarray:
+        """(height, advance) uint8 coverage of one character."""
         m = self._masks.get(ch)
         if m is None:
-            m = Image.new("L", (self.advance, self.height), 0)
-            ImageDraw.Draw(m).text((0, 0), ch, font=self.font, fill=255)
-            self._masks[ch] = m
+            im = Image.new("L", (self.advance, self.height), 0)
+            ImageDraw.Draw(im).text((0, 0), ch, font=self.font, fill=255)
+            m = self._masks[ch] = np.asarray(im)
         return m
 
     def draw(self, image: Image.Image, xy: tuple[int, int], text: str, color) -> None:
-        x, y = xy
-        for ch in text:
-            if ch != " ":
-                image.paste(color, (x, y), self.mask(ch))
-            x += self.advance
+        if text:
+            line = np.concatenate([self.mask(ch) for ch in text], axis=1)
+            image.paste(color, (int(xy[0]), int(xy[1])), Image.fromarray(line))
 
 
 class AerobatRenderer:
