@@ -535,3 +535,19 @@ def test_readme_evaluate_command_as_written(tmp_path, tiny_agents) -> None:
     rows = report["tasks"][ENV_ID]["rows"]
     assert "PPO (3 seeds)" in rows and rows["PPO (3 seeds)"]["episodes"] == 150
     assert "target" in r.stdout and (out / "intervals_PitchHold-v1.png").is_file()
+
+
+def test_video_option_writes_the_episode_in_real_time(tmp_path, capsys) -> None:
+    """--video: one file per policy that plays for the episode's simulated duration (the
+    first seed's), within one frame."""
+    pytest.importorskip("imageio_ffmpeg")
+    from agents.evaluation.video import frame_stride, video_duration
+
+    argv = ["--env", ENV_ID, "--baseline", "--episodes", "1", "--video"]
+    code, _, err = _main([*argv, "--out", str(tmp_path / "o"), *FAST], capsys)
+    assert code == 0, err
+    (video,) = (tmp_path / "o").glob("video_*")
+    assert video.name == "video_PitchHold-v1_baseline__paper_eq__8_.mp4"
+    episode = json.loads((tmp_path / "o" / "episodes.json").read_text())[0]
+    _, fps = frame_stride(50.0)
+    assert abs(video_duration(video) - episode["duration_s"]) <= 1.0 / fps + 1e-9
