@@ -582,6 +582,15 @@ def test_trail_follows_the_com_and_restarts_at_reset() -> None:
     assert len(r._trails[0]) == 1
 
 
+def test_a_diverged_pose_draws_a_notice_instead_of_failing() -> None:
+    pose, renderer = _pose_and_renderer()
+    r = renderer()
+    good = r.draw(pose)
+    bad = r.draw({**pose, "position": np.full(3, np.nan)})
+    assert bad.shape == good.shape and bad.std() > 1  # the notice is drawn
+    assert not np.array_equal(bad, good)
+
+
 def test_human_window_shows_the_rgb_array_frame() -> None:
     pose, renderer = _pose_and_renderer(size=(200, 160))
     frame = renderer().draw(pose)

@@ -296,10 +296,28 @@ class AerobatRenderer:
         Returns:
             (height, width, 3) uint8 frame, or None in "human" mode.
         """
-        img, d, lw = self._image, self._draw, self._lw
+        img = self._image
         img.paste(_SKY, (0, 0, *self._big))
         R = np.asarray(pose["R"], dtype=float)
         pos = np.asarray(pose["position"], dtype=float)
+        if np.isfinite(R).all() and np.isfinite(pos).all():
+            self._draw_scene(pose, R, pos, row)
+        else:  # a diverged state has no pose to draw: say so instead of failing
+            g = self._glyphs
+            g.draw(img, (4 * SUPERSAMPLE, 4 * SUPERSAMPLE), "state not finite (diverged)", _TEXT)
+            text = f"t {pose['time']:6.2f} s"
+            g.draw(img, (4 * SUPERSAMPLE, 8 * SUPERSAMPLE + g.height), text, _TEXT)
+        # a copy: the image is drawn over for the next frame
+        frame = np.array(img.reduce(SUPERSAMPLE) if SUPERSAMPLE > 1 else img)
+        if self.mode == "human":
+            self._im.set_data(frame)
+            self.fig.canvas.draw_idle()
+            self._plt.pause(1.0 / self.fps)
+            return None
+        return frame
+
+    def _draw_scene(self, pose: dict, R: np.ndarray, pos: np.ndarray, row: int) -> None:
+        d, lw = self._draw, self._lw
         trail = self._trail(row, float(pose["time"]), pos) - pos
         self._draw_floor(pos)
         floor = np.array([0.0, 0.0, -FLOOR_DEPTH])
@@ -316,14 +334,6 @@ class AerobatRenderer:
         self._draw_wind(np.asarray(pose["wind"], dtype=float))
         self._draw_map(trail, pos)
         self._draw_label(pose)
-        # a copy: the image is drawn over for the next frame
-        frame = np.array(img.reduce(SUPERSAMPLE) if SUPERSAMPLE > 1 else img)
-        if self.mode == "human":
-            self._im.set_data(frame)
-            self.fig.canvas.draw_idle()
-            self._plt.pause(1.0 / self.fps)
-            return None
-        return frame
 
     def _draw_floor(self, pos: np.ndarray) -> None:
         """World-fixed checker tiles in the square FLOOR_HALF_EXTENT around the CoM."""
