@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from pathlib import Path
 
 from agents.errors import ConfigError
@@ -19,6 +20,19 @@ _DEVICE = re.compile(r"^(cpu|auto|mps|cuda(:\d{1,3})?)$")
 DEVICES = "cpu, cuda, cuda:N, mps or auto"
 #: the package's own tasks: the only env ids a run folder may name unless allowed more
 PACKAGE_PREFIX = "Aerobat/"
+#: how the installed package's console scripts are named (``aerobat-train``, ...)
+CONSOLE_PREFIX = "aerobat-"
+
+
+def launcher(script: str) -> list[str]:
+    """The start of the running command as a user would type it again: ``[name]`` when it runs
+    as a console script (``aerobat-train``), else ``["python", script]`` (``python train.py``).
+
+    Args:
+        script: the script's path as it should be shown when it runs as ``python SCRIPT``.
+    """
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return [name] if name.startswith(CONSOLE_PREFIX) else ["python", script]
 
 
 def int_in(low: int, high: int | None = None):

@@ -146,7 +146,7 @@ def test_postgres_urls_use_psycopg_and_passwords_stay_hidden() -> None:
     assert check_url("postgres://u@/db?host=/tmp/s").startswith("postgresql+psycopg://u@/db")
     assert mask("postgresql://u:secret@h:5432/db") == "postgresql://u:***@h:5432/db"
     assert mask("postgresql://u@h/db") == "postgresql://u@h/db"
-    from sweep import _command
+    from agents.commands.sweep import _command
 
     line = _command(["--storage", "postgresql://u:secret@h/db", "--storage=postgres://a:b@c/d"])
     assert "secret" not in line and ":b@" not in line and "u:***@h" in line
@@ -347,7 +347,7 @@ def test_mask_hides_passwords_holding_url_delimiters(template, written, plain) -
     assert shown.startswith(template.split("://")[0] + "://u:***@"), shown
     assert make_url(shown).host == make_url(url).host
     assert mask(shown) == shown  # a masked URL (study.yaml's) compares equal to a new mask
-    from sweep import _command
+    from agents.commands.sweep import _command
 
     line = _command(["--trials", "2", "--storage", url, f"--storage={url}", "--stor", url])
     assert written not in line and plain not in line, line
