@@ -48,23 +48,30 @@ _NORMALIZE_KEYS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma"
 
 
 def load_hyperparams(env_id: str, path: str | Path | None = None) -> dict[str, Any]:
-    """The hyperparameter block of ``env_id`` from a zoo-style YAML file (safe_load).
+    """The hyperparameters of ``env_id`` from a YAML file keyed by env id (safe_load),
+    resolved: the zoo's Python text parsed into plain values (never run, see
+    :func:`agents.zoo.from_zoo`), train.py's own settings of the file's ``train.py`` block
+    added (a key in the env id's block wins), defaults filled in.
 
     Raises:
         ConfigError: the file is missing or not valid YAML, has no block for ``env_id``, or the
             block holds unknown keys or bad values (the message names them).
     """
+    from agents.zoo import TRAINER_BLOCK, from_zoo, trainer_settings
+
     path = Path(path) if path is not None else DEFAULT_HYPERPARAMS
     data = load_yaml(path, what="hyperparameter file", error=ConfigError)
     if not isinstance(data, Mapping):
         raise ConfigError(f"hyperparameter file {path} must map env ids to settings")
-    if env_id not in data:
+    if env_id not in data or env_id == TRAINER_BLOCK:
         ids = sorted(k for k in data if "/" in str(k))
         raise ConfigError(f"no hyperparameters for {env_id!r} in {path}; it has {ids}")
     if not isinstance(data[env_id], Mapping):
         raise ConfigError(f"{path} [{env_id}] must be a mapping of settings")
-    hp = copy.deepcopy(dict(data[env_id]))
-    validate_hyperparams(hp, f"{path} [{env_id}]")
+    where = f"{path} [{env_id}]"
+    block = from_zoo(copy.deepcopy(dict(data[env_id])), where)
+    hp = {**trainer_settings(data, env_id, str(path)), **block}
+    validate_hyperparams(hp, where)
     hp.setdefault("policy", "MlpPolicy")
     hp.setdefault("n_envs", 16)
     hp.setdefault("n_timesteps", 1_000_000)

@@ -1,132 +1,323 @@
-"""Our hyperparameters in rl-zoo3's format (``agents/hyperparams/zoo/ppo.yml``), so that
+"""rl-zoo3, both ways: its hyperparameter text read without running it, and its run folders.
+
+``agents/hyperparams/ppo.yml`` is in the zoo's format, so both ``train.py`` and
 
     python -m rl_zoo3.train --algo ppo --env Aerobat/PitchHold-v1 --gym-packages aerobat_gym \\
-        -conf agents/hyperparams/zoo/ppo.yml
+        -conf agents/hyperparams/ppo.yml --eval-freq 50000 --eval-episodes 8 --num-threads 1
 
-trains the same PPO as ``train.py``. The zoo passes every key it does not know to the PPO
-constructor, and evaluates ``policy_kwargs`` and ``normalize`` as Python text; ours are plain
-YAML (no code in a config file) and hold keys the zoo takes on its command line. So:
+read it. The zoo evaluates ``policy_kwargs`` and ``normalize`` as Python;
+:func:`from_zoo` parses the same text with :mod:`ast` and accepts only ``dict(...)`` calls,
+``{...}`` and ``[...]`` literals, plain values and the activations ``nn.Tanh``, ``nn.ReLU`` and
+``nn.ELU``, so reading a hyperparameter file never runs code. The settings of ``train.py`` that
+the zoo does not know (:data:`TRAINER_KEYS`) sit under a top-level ``train.py`` key, which the
+zoo never reads (it reads the block of the env id it trains); its flags set them instead.
 
-- ``policy_kwargs`` becomes ``"dict(net_arch=..., activation_fn=nn.Tanh)"`` and ``normalize``
-  ``"dict(norm_obs=True, ...)"``;
-- ``eval_freq``, ``eval_episodes`` and ``torch_threads`` are dropped: the zoo's flags
-  ``--eval-freq``, ``--eval-episodes`` and ``--num-threads`` (:data:`ZOO_FLAGS`) set them;
-- an empty ``env_kwargs`` is dropped.
-
-The zoo file is generated from ppo.yml (``python -m agents.zoo`` rewrites it, ``--check``
-compares), and a test checks that both agree, value for value.
+A zoo run folder (what ``rl_zoo3.train`` writes: ``<log>/ppo/<Env-Id>_<n>/`` with
+``<Env-Id>.zip``, ``<Env-Id>/config.yml``, ``<Env-Id>/args.yml`` and, when it normalizes,
+``<Env-Id>/vecnormalize.pkl``) is read by :func:`read_zoo_run`: the two YAML files with a safe
+loader, the model without unpickling (:mod:`agents.model_io`), and the statistics, a pickle,
+only when the caller trusts it.
 """
 
 from __future__ import annotations
 
-import argparse
 import ast
-import sys
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from aerobat_gym._files import load_yaml
 from agents.errors import ConfigError
-from agents.ppo import DEFAULT_HYPERPARAMS, load_hyperparams
 
-ZOO_HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "zoo" / "ppo.yml"
-#: keys of ppo.yml that the zoo takes as command-line flags instead
-ZOO_FLAGS = {
+#: the top-level key of a hyperparameter file that holds train.py's own settings
+TRAINER_BLOCK = "train.py"
+#: train.py's settings the zoo does not know, and the zoo's flags that set them
+TRAINER_KEYS = {
     "eval_freq": "--eval-freq",
     "eval_episodes": "--eval-episodes",
     "torch_threads": "--num-threads",
 }
-_ACTIVATIONS = {"tanh": "nn.Tanh", "relu": "nn.ReLU", "elu": "nn.ELU"}
-#: keys as the zoo's own files order them: budget and envs first, then PPO's arguments
-_ORDER = ("n_envs", "n_timesteps", "policy", "normalize")
+#: activations as the zoo's Python text names them, and as a run's config.yaml names them
+ACTIVATIONS = {"nn.Tanh": "tanh", "nn.ReLU": "relu", "nn.ELU": "elu"}
+#: the keys whose value the zoo evaluates as Python text
+PYTHON_KEYS = ("policy_kwargs", "normalize")
+_VALID_TEXT = (
+    "dict(key=value, ...), {...}, [...], numbers, True/False/None, strings and "
+    + ", ".join(ACTIVATIONS)
+)
 
 
-def _python(value: Any) -> str:
-    """``value`` as the Python text the zoo evaluates (mappings as ``dict(key=...)``)."""
-    if isinstance(value, Mapping):
-        return "dict(" + ", ".join(f"{k}={_python(v)}" for k, v in value.items()) + ")"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_python(v) for v in value) + "]"
-    return repr(value)
+def _activation(node: ast.Attribute) -> str | None:
+    """``nn.Tanh`` (also ``th.nn.Tanh``, ``torch.nn.Tanh``) as ``"tanh"``; None otherwise."""
+    parts = [node.attr]
+    value: ast.AST = node.value
+    while isinstance(value, ast.Attribute):
+        parts.append(value.attr)
+        value = value.value
+    if not isinstance(value, ast.Name):
+        return None
+    parts.append(value.id)
+    dotted = ".".join(reversed(parts))
+    for prefix in ("", "th.", "torch."):
+        if dotted.startswith(prefix) and dotted[len(prefix) :] in ACTIVATIONS:
+            return ACTIVATIONS[dotted[len(prefix) :]]
+    return None
 
 
-def to_zoo(hp: Mapping[str, Any]) -> dict[str, Any]:
-    """One env's block of the zoo file from a resolved block of ppo.yml."""
-    out: dict[str, Any] = {}
-    for key in (*_ORDER, *sorted(set(hp) - set(_ORDER))):
-        if key not in hp or key in ZOO_FLAGS:
-            continue
-        value = hp[key]
-        if key == "env_kwargs" and not value:
-            continue
-        if key == "normalize":
-            value = _python(value) if value else False
-        elif key == "policy_kwargs":
-            pk = dict(value or {})
-            act = pk.pop("activation_fn", "tanh")
-            value = _python(pk)[:-1] + (", " if pk else "") + f"activation_fn={_ACTIVATIONS[act]})"
-        out[key] = value
-    return out
+def _literal(node: ast.AST, text: str, where: str) -> Any:
+    def bad() -> ConfigError:
+        return ConfigError(
+            f"{where} = {text!r} is invalid: {ast.unparse(node)!r} is not plain data; "
+            f"valid: {_VALID_TEXT}"
+        )
+
+    if isinstance(node, ast.Call):
+        if not (isinstance(node.func, ast.Name) and node.func.id == "dict") or node.args:
+            raise bad()
+        if any(kw.arg is None for kw in node.keywords):  # dict(**x)
+            raise bad()
+        return {kw.arg: _literal(kw.value, text, where) for kw in node.keywords}
+    if isinstance(node, ast.Attribute):
+        name = _activation(node)
+        if name is None:
+            raise bad()
+        return name
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_literal(e, text, where) for e in node.elts]
+    if isinstance(node, ast.Dict):
+        if any(k is None for k in node.keys):  # {**x}
+            raise bad()
+        return {
+            _literal(k, text, where): _literal(v, text, where)
+            for k, v in zip(node.keys, node.values, strict=True)
+            if k is not None
+        }
+    try:
+        return ast.literal_eval(node)
+    except (ValueError, TypeError, SyntaxError):
+        raise bad() from None
 
 
-def _literal(node: ast.AST) -> Any:
-    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
-        return {kw.arg: _literal(kw.value) for kw in node.keywords}
-    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-        names = {v: k for k, v in _ACTIVATIONS.items()}
-        return names[f"{node.value.id}.{node.attr}"]
-    if isinstance(node, ast.List):
-        return [_literal(e) for e in node.elts]
-    return ast.literal_eval(node)
+def parse_python_text(text: str, where: str) -> Any:
+    """The value of the zoo's Python text ``text`` (``"dict(net_arch=[64], activation_fn=
+    nn.Tanh)"``), parsed and never run; activations come back as names (``"tanh"``).
+
+    Raises:
+        ConfigError: the text is not Python, or not plain data (a call other than ``dict``,
+            a name other than an activation); the message names ``where`` and the text.
+    """
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ConfigError(
+            f"{where} = {text!r} is not valid Python text ({exc.msg}); valid: {_VALID_TEXT}"
+        ) from None
+    return _literal(tree.body, text, where)
 
 
-def from_zoo(block: Mapping[str, Any]) -> dict[str, Any]:
-    """A zoo block read back into ppo.yml's form (``nn.Tanh`` as ``"tanh"``), by parsing its
-    Python text, never running it."""
+def from_zoo(block: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """A hyperparameter block with the zoo's Python text read into plain values:
+    ``policy_kwargs`` and ``normalize`` as mappings (``normalize: true`` as VecNormalize's
+    defaults). A block already in that form is returned as it is (a run's config.yaml, the
+    files tests and sweeps write).
+
+    Raises:
+        ConfigError: text that is not plain data (see :func:`parse_python_text`).
+    """
     out = dict(block)
-    for key in ("policy_kwargs", "normalize"):
+    for key in PYTHON_KEYS:
         if isinstance(out.get(key), str):
-            out[key] = _literal(ast.parse(out[key], mode="eval").body)
+            out[key] = parse_python_text(out[key], f"{where}: {key}")
+    if out.get("normalize") is True:
+        out["normalize"] = {"norm_obs": True, "norm_reward": True}
     return out
 
 
-def zoo_file_text(hyperparams: Path | None = None) -> str:
-    """The whole zoo file for every env id of ``hyperparams`` (default ppo.yml)."""
-    path = Path(hyperparams) if hyperparams is not None else DEFAULT_HYPERPARAMS
-    data = load_yaml(path, what="hyperparameter file", error=ConfigError)
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"hyperparameter file {path} must map env ids to settings")
-    ids = [k for k in data if isinstance(k, str) and "/" in k]
-    blocks = {env_id: to_zoo(load_hyperparams(env_id, path)) for env_id in ids}
-    flags = ", ".join(f"{k} -> {v}" for k, v in ZOO_FLAGS.items())
-    header = (
-        "# PPO hyperparameters in rl-zoo3's format, generated from agents/hyperparams/ppo.yml by\n"
-        "# `python -m agents.zoo` (do not edit: change ppo.yml and regenerate; a test checks it).\n"
-        "#   python -m rl_zoo3.train --algo ppo --env Aerobat/PitchHold-v1 --gym-packages \\\n"
-        "#       aerobat_gym -conf agents/hyperparams/zoo/ppo.yml --eval-freq 50000 \\\n"
-        "#       --eval-episodes 8 --num-threads 1\n"
-        f"# ppo.yml keys the zoo takes as flags instead: {flags}.\n"
+def trainer_settings(data: Mapping[str, Any], env_id: str, where: str) -> dict[str, Any]:
+    """The settings of the ``train.py`` block of a hyperparameter file for ``env_id``: its
+    top-level :data:`TRAINER_KEYS`, updated by a mapping under ``env_id`` if it has one.
+
+    Raises:
+        ConfigError: the block is not a mapping, or holds other keys (named, with the valid).
+    """
+    block = data.get(TRAINER_BLOCK)
+    if block is None:
+        return {}
+    here = f"{where} [{TRAINER_BLOCK}]"
+    if not isinstance(block, Mapping):
+        raise ConfigError(
+            f"{here} = {block!r} is invalid; valid: a mapping of {list(TRAINER_KEYS)}"
+        )
+    own = {k: v for k, v in block.items() if not (isinstance(k, str) and "/" in k)}
+    per_env = block.get(env_id) or {}
+    if not isinstance(per_env, Mapping):
+        raise ConfigError(f"{here} [{env_id}] = {per_env!r} is invalid; valid: a mapping")
+    for keys, at in ((own, here), (per_env, f"{here} [{env_id}]")):
+        bad = sorted(set(keys) - set(TRAINER_KEYS), key=str)
+        if bad:
+            raise ConfigError(
+                f"{at}: unknown key(s) {bad}; valid: {sorted(TRAINER_KEYS)} and env ids (the "
+                "zoo's hyperparameters go in the env id blocks)"
+            )
+    return {**own, **per_env}
+
+
+# zoo run folders
+ZOO_STATS_FILE = "vecnormalize.pkl"
+
+
+@dataclass(frozen=True)
+class ZooRun:
+    """What a zoo run folder holds, read without running anything.
+
+    Attributes:
+        path: the run folder (``<log>/ppo/<Env-Id>_<n>``).
+        env_id: the task it trained on (its args.yml's ``env``).
+        seed: its seed (args.yml).
+        hyperparams: its config.yml in a run config's form (:func:`from_zoo`, with the
+            evaluation settings of args.yml).
+        model: the final model (``<Env-Id>.zip``).
+        best_model: ``best_model.zip`` if the zoo evaluated during training, else None.
+        stats: ``<Env-Id>/vecnormalize.pkl`` (a pickle), or None without normalization.
+    """
+
+    path: Path
+    env_id: str
+    seed: int
+    hyperparams: dict[str, Any]
+    model: Path
+    best_model: Path | None
+    stats: Path | None
+
+    def config(self, timesteps: int) -> dict[str, Any]:
+        """In the form of our run folders' config.yaml."""
+        return {
+            "env_id": self.env_id,
+            "seed": self.seed,
+            "timesteps": int(timesteps),
+            "hyperparams": self.hyperparams,
+        }
+
+
+def _params_dir(path: Path) -> Path | None:
+    """The ``<Env-Id>/`` folder of a zoo run (the one holding config.yml and args.yml)."""
+    found = [
+        p.parent for p in sorted(path.glob("*/args.yml")) if (p.parent / "config.yml").is_file()
+    ]
+    return found[0] if len(found) == 1 else None
+
+
+def is_zoo_run(path: str | Path) -> bool:
+    """A folder in rl_zoo3.train's layout (``<Env-Id>/args.yml`` and ``config.yml`` beside
+    ``<Env-Id>.zip``) and not one of ours (no config.yaml)."""
+    path = Path(path)
+    if not path.is_dir() or (path / "config.yaml").exists():
+        return False
+    params = _params_dir(path)
+    return params is not None and (path / f"{params.name}.zip").is_file()
+
+
+class _ZooLoader(yaml.SafeLoader):
+    """A safe loader that reads the zoo's ``!!python/object/apply:collections.OrderedDict``
+    as a mapping (a list of pairs) and runs no other tag."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[Any, Any]:
+    if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
+        raise yaml.constructor.ConstructorError(
+            None, None, "an OrderedDict of pairs", node.start_mark
+        )
+    pairs = loader.construct_sequence(node.value[0], deep=True)
+    return {k: v for k, v in pairs}
+
+
+_ZooLoader.add_constructor(
+    "tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict
+)
+
+
+def load_zoo_yaml(path: Path) -> Any:
+    """A zoo YAML file (config.yml, args.yml) with a safe loader.
+
+    Raises:
+        ConfigError: missing, unreadable, or holding a Python tag other than OrderedDict.
+    """
+    try:
+        return yaml.load(path.read_text(), Loader=_ZooLoader)  # a safe loader
+    except OSError as exc:
+        raise ConfigError(f"{path} is unreadable: {exc}") from None
+    except yaml.YAMLError as exc:
+        first = str(exc).strip().splitlines()[0]
+        raise ConfigError(
+            f"{path} is not YAML a safe loader reads ({first}); valid: plain YAML and the "
+            "zoo's OrderedDict"
+        ) from None
+
+
+def read_zoo_run(path: str | Path, allow_foreign_env: bool = False) -> ZooRun:
+    """A zoo run folder's files (see :class:`ZooRun`); nothing is unpickled.
+
+    Raises:
+        ConfigError: not a zoo run folder, or its config.yml / args.yml is bad (named).
+    """
+    from agents.cli import check_env_id
+    from agents.ppo import validate_hyperparams
+
+    path = Path(path)
+    params = _params_dir(path)
+    if params is None:
+        raise ConfigError(
+            f"{path} is not an rl-zoo3 run folder (<Env-Id>/config.yml and args.yml beside "
+            "<Env-Id>.zip)"
+        )
+    args = load_zoo_yaml(params / "args.yml")
+    config = load_zoo_yaml(params / "config.yml")
+    if not isinstance(args, Mapping) or not isinstance(config, Mapping):
+        raise ConfigError(f"{params}: args.yml and config.yml must be mappings")
+    env_id = check_env_id(args.get("env"), f"{params / 'args.yml'}: env", allow_foreign_env)
+    if args.get("algo") != "ppo":
+        raise ConfigError(f"{params / 'args.yml'}: algo = {args.get('algo')!r}; valid: 'ppo'")
+    seed = args.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"{params / 'args.yml'}: seed = {seed!r}; valid: an integer >= 0")
+    where = str(params / "config.yml")
+    hp = from_zoo(config, where)
+    if hp.get("env_kwargs") is None:
+        hp["env_kwargs"] = dict(args.get("env_kwargs") or {})
+    for key, arg in (("eval_freq", "eval_freq"), ("eval_episodes", "eval_episodes")):
+        value = args.get(arg)
+        if isinstance(value, int) and not isinstance(value, bool) and value > 0:
+            hp[key] = value
+    hp.setdefault("n_envs", 1)
+    hp.setdefault("normalize", False)
+    for key in ("learning_rate", "clip_range"):
+        if isinstance(hp.get(key), str):  # the zoo's "lin_3e-4" schedules
+            raise ConfigError(
+                f"{where}: {key} = {hp[key]!r}; valid here: a constant (a schedule's text "
+                "cannot rebuild the model without unpickling it)"
+            )
+    validate_hyperparams(hp, where)
+    model = path / f"{params.name}.zip"
+    best = path / "best_model.zip"
+    stats = params / ZOO_STATS_FILE
+    if hp.get("normalize") and not stats.is_file():
+        raise ConfigError(f"{path}: config.yml normalizes, but {stats} is missing")
+    return ZooRun(
+        path=path,
+        env_id=env_id,
+        seed=int(seed),
+        hyperparams=hp,
+        model=model,
+        best_model=best if best.is_file() else None,
+        stats=stats if hp.get("normalize") else None,
     )
-    return header + yaml.safe_dump(blocks, sort_keys=False, width=100)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="Write rl-zoo3's hyperparameter file from ppo.yml.")
-    ap.add_argument("--check", action="store_true", help="only compare; exit 1 if it differs")
-    args = ap.parse_args(argv)
-    text = zoo_file_text()
-    if args.check:
-        same = ZOO_HYPERPARAMS.is_file() and ZOO_HYPERPARAMS.read_text() == text
-        print(f"{ZOO_HYPERPARAMS} is {'up to date' if same else 'out of date'}")
-        return 0 if same else 1
-    ZOO_HYPERPARAMS.parent.mkdir(exist_ok=True)
-    ZOO_HYPERPARAMS.write_text(text)
-    print(f"wrote {ZOO_HYPERPARAMS}", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+def training_seeds(run: ZooRun) -> set[int]:
+    """Episode seeds a zoo run's training and evaluations reset with: rl_zoo3 seeds its
+    ``n_envs`` training envs and its one evaluation env with ``make_vec_env(seed=seed)``,
+    i.e. ``seed + i`` for env ``i``."""
+    n = int(run.hyperparams.get("n_envs", 1))
+    return {run.seed + i for i in range(max(n, 1))}

@@ -1,5 +1,6 @@
-"""rl-zoo3 with our env ids: the zoo-format file agrees with ppo.yml value
-for value, and (slow, the ``zoo`` extra) ``python -m rl_zoo3.train`` trains with it."""
+"""rl-zoo3 with our env ids, both ways: the zoo reads our one hyperparameter file as it is and
+gets our values; its Python text is parsed here, never run; (slow, the ``zoo`` extra)
+``python -m rl_zoo3.train`` trains with it and ``evaluate.py`` evaluates the zoo's run."""
 
 from __future__ import annotations
 
@@ -13,35 +14,113 @@ from pathlib import Path
 import pytest
 import yaml
 
+from agents.errors import ConfigError
 from agents.ppo import DEFAULT_HYPERPARAMS, load_hyperparams
-from agents.zoo import ZOO_FLAGS, ZOO_HYPERPARAMS, from_zoo, zoo_file_text
+from agents.zoo import TRAINER_KEYS, load_zoo_yaml, parse_python_text
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV_IDS = [k for k in yaml.safe_load(DEFAULT_HYPERPARAMS.read_text()) if "/" in str(k)]
+HAVE_ZOO = importlib.util.find_spec("rl_zoo3") is not None
+needs_zoo = pytest.mark.skipif(
+    not HAVE_ZOO, reason="rl_zoo3 is not installed (pip install -e '.[zoo]')"
+)
 
 
-def test_zoo_file_is_generated_from_ppo_yml() -> None:
-    assert ZOO_HYPERPARAMS.read_text() == zoo_file_text(), (
-        "agents/hyperparams/zoo/ppo.yml is out of date: python -m agents.zoo rewrites it"
-    )
-
-
+@needs_zoo
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_zoo_file_agrees_with_ppo_yml_value_for_value(env_id: str) -> None:
+def test_the_zoo_reads_our_file_and_gets_our_values(env_id: str, tmp_path) -> None:
+    """rl-zoo3's own reader and preprocessor on ppo.yml: what it hands to PPO's constructor is
+    only PPO's arguments (so train.py's block never reaches it), with our values."""
+    import argparse
+    import inspect
+
+    import torch
+    from rl_zoo3.exp_manager import ExperimentManager
+    from stable_baselines3 import PPO
+
+    import aerobat_gym  # noqa: F401  (registers the tasks the zoo looks up)
+    from agents.ppo import ppo_kwargs
+
+    em = ExperimentManager(
+        argparse.Namespace(), "ppo", env_id, str(tmp_path), config=str(DEFAULT_HYPERPARAMS),
+        verbose=0,
+    )  # fmt: skip
+    raw, _ = em.read_hyperparameters()
+    kwargs, *_ = em._preprocess_hyperparams(dict(raw))
+    assert set(kwargs) <= set(inspect.signature(PPO).parameters)
+    assert not set(raw) & set(TRAINER_KEYS)
     ours = load_hyperparams(env_id)
-    block = yaml.safe_load(ZOO_HYPERPARAMS.read_text())[env_id]
-    zoo = from_zoo(block)
-    shared = set(ours) - set(ZOO_FLAGS) - {"env_kwargs"}
-    assert set(zoo) == shared
-    for key in sorted(shared):
-        assert zoo[key] == ours[key], key
-    assert ours["env_kwargs"] == {}  # dropped from the zoo file only because it is empty
-    # what rl-zoo3 refuses in ppo.yml's own form: keys it would hand to PPO, a bare name
-    assert not set(block) & set(ZOO_FLAGS)
-    assert (
-        block["policy_kwargs"].startswith("dict(")
-        and "activation_fn=nn.Tanh" in (block["policy_kwargs"])
+    expected = ppo_kwargs(ours)
+    assert set(kwargs) == set(expected)
+    for key, value in expected.items():
+        got = kwargs[key]
+        if key in ("learning_rate", "clip_range"):  # the zoo wraps constants in schedules
+            got = got(1.0)
+        assert got == value, key
+    assert kwargs["policy_kwargs"]["activation_fn"] is torch.nn.Tanh
+    assert em.n_envs == ours["n_envs"] and em.n_timesteps == ours["n_timesteps"]
+    assert em.normalize is True
+    assert em.normalize_kwargs == {**ours["normalize"], "gamma": ours["gamma"]}
+    assert em.env_kwargs == ours["env_kwargs"]
+
+
+def test_train_py_settings_come_from_their_own_block(tmp_path) -> None:
+    """The ``train.py`` block gives every task its settings, a mapping under an env id there
+    overrides them, and a key in the env id's own block wins (older files, tests, sweeps)."""
+    ours = load_hyperparams("Aerobat/PitchHold-v1")
+    assert (ours["eval_freq"], ours["eval_episodes"], ours["torch_threads"]) == (50000, 8, 1)
+    path = tmp_path / "hp.yml"
+    path.write_text(
+        "train.py:\n  eval_freq: 1000\n  torch_threads: 2\n"
+        "  Aerobat/PitchTrack-v1: {eval_freq: 3000}\n"
+        "Aerobat/PitchHold-v1: {n_envs: 2}\n"
+        "Aerobat/PitchTrack-v1: {n_envs: 2}\n"
+        "Aerobat/GustRejection-v1: {n_envs: 2, eval_freq: 7000}\n"
     )
+    got = {e: load_hyperparams(e, path) for e in ENV_IDS[:3]}
+    assert [got[e]["eval_freq"] for e in ENV_IDS[:3]] == [1000, 3000, 7000]
+    assert all(h["torch_threads"] == 2 for h in got.values())
+    path.write_text("train.py:\n  n_steps: 64\nAerobat/PitchHold-v1: {n_envs: 2}\n")
+    with pytest.raises(
+        ConfigError, match=r"unknown key\(s\) \['n_steps'\]; valid: \['eval_episodes'"
+    ):
+        load_hyperparams("Aerobat/PitchHold-v1", path)
+
+
+def test_python_text_is_parsed_and_never_run(tmp_path) -> None:
+    assert parse_python_text(
+        "dict(net_arch=dict(pi=[8], vf=[8]), log_std_init=-1.0, activation_fn=nn.ReLU)", "x"
+    ) == {"net_arch": {"pi": [8], "vf": [8]}, "log_std_init": -1.0, "activation_fn": "relu"}
+    assert parse_python_text("{'norm_obs': True, 'clip_obs': 5.0}", "x") == {
+        "norm_obs": True, "clip_obs": 5.0,
+    }  # fmt: skip
+    assert parse_python_text("dict(activation_fn=th.nn.ELU)", "x") == {"activation_fn": "elu"}
+    marker = tmp_path / "ran"
+    for text in (
+        f"__import__('pathlib').Path({str(marker)!r}).touch()",
+        "dict(net_arch=[8], activation_fn=os.system)",
+        "dict(**globals())",
+        "[x for x in range(3)]",
+    ):
+        path = tmp_path / "hp.yml"
+        path.write_text(yaml.safe_dump({"Aerobat/PitchHold-v1": {"policy_kwargs": text}}))
+        with pytest.raises(ConfigError, match=r"policy_kwargs = .* valid: dict\(key=value"):
+            load_hyperparams("Aerobat/PitchHold-v1", path)
+    assert not marker.exists()
+    path.write_text(yaml.safe_dump({"Aerobat/PitchHold-v1": {"normalize": "dict(norm_obs=True"}}))
+    with pytest.raises(ConfigError, match="normalize = 'dict\\(norm_obs=True' is not valid Python"):
+        load_hyperparams("Aerobat/PitchHold-v1", path)
+
+
+def test_zoo_yaml_reads_ordered_dicts_and_no_other_tag(tmp_path) -> None:
+    path = tmp_path / "config.yml"
+    path.write_text(
+        "!!python/object/apply:collections.OrderedDict\n- - [n_envs, 2]\n  - [policy, MlpPolicy]\n"
+    )
+    assert load_zoo_yaml(path) == {"n_envs": 2, "policy": "MlpPolicy"}
+    path.write_text("!!python/object/apply:os.system ['touch x']\n")
+    with pytest.raises(ConfigError, match="is not YAML a safe loader reads"):
+        load_zoo_yaml(path)
 
 
 @pytest.mark.slow
@@ -53,7 +132,7 @@ def test_rl_zoo3_trains_with_our_file(tmp_path) -> None:
     env_id = "Aerobat/PitchHold-v1"
     cmd = [
         sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id,
-        "--gym-packages", "aerobat_gym", "-conf", str(ZOO_HYPERPARAMS),
+        "--gym-packages", "aerobat_gym", "-conf", str(DEFAULT_HYPERPARAMS),
         "--eval-freq", "128", "--eval-episodes", "1", "--num-threads", "1",
         "-n", "256", "--seed", "0", "--device", "cpu", "-f", str(tmp_path / "logs"),
         "-params", "n_envs:2", "n_steps:64", "batch_size:64", "n_epochs:1",
@@ -65,7 +144,7 @@ def test_rl_zoo3_trains_with_our_file(tmp_path) -> None:
     assert (run / f"{name}.zip").is_file() and (run / "evaluations.npz").is_file()
     assert (run / name / "vecnormalize.pkl").is_file()
     saved = _zoo_config(run / name / "config.yml")
-    ours = yaml.safe_load(ZOO_HYPERPARAMS.read_text())[env_id]
+    ours = yaml.safe_load(DEFAULT_HYPERPARAMS.read_text())[env_id]
     overridden = {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}
     assert saved == {**ours, **overridden}
     assert "Normalization activated" in r.stdout

@@ -1,13 +1,19 @@
-# PPO hyperparameters keyed by env id (rl-baselines3-zoo style, loaded with yaml.safe_load).
-# Keys other than the SB3 PPO arguments:
-#   n_envs        robots stepped in one batch (one batched simulator, both cores)
+# PPO hyperparameters keyed by env id, in rl-zoo3's format: train.py reads this file, and so
+# does the zoo as it is:
+#   python -m rl_zoo3.train --algo ppo --env Aerobat/PitchHold-v1 --gym-packages aerobat_gym \
+#       -conf agents/hyperparams/ppo.yml --eval-freq 50000 --eval-episodes 8 --num-threads 1
+# Keys other than the SB3 PPO arguments (the zoo knows them all):
+#   n_envs        robots stepped in one batch (train.py: one batched simulator, both cores)
 #   n_timesteps   default training budget (environment steps, summed over the batch)
-#   normalize     VecNormalize settings (norm_obs, norm_reward, clip_obs, gamma)
+#   normalize     VecNormalize settings as the zoo writes them, "dict(norm_obs=True, ...)"
 #   env_kwargs    passed to gymnasium.make(env_id, **env_kwargs)
-#   eval_freq     environment steps between evaluations; eval_episodes per evaluation
-#   torch_threads torch's intra-op threads (the batch's own threads need the cores)
-# policy_kwargs is a plain mapping (no code strings): net_arch, log_std_init, ortho_init,
-# activation_fn as a name ("tanh" or "relu").
+# policy_kwargs is Python text as in the zoo's own files: "dict(net_arch=..., log_std_init=...,
+# activation_fn=nn.Tanh)". The zoo evaluates that text; train.py parses it and runs nothing:
+# it accepts dict(...), lists, numbers, true/false and nn.Tanh, nn.ReLU or nn.ELU only.
+#
+# train.py's own settings are under `train.py:` below. The zoo reads only the block of the env
+# id it trains, so it never sees them; it takes them as its flags --eval-freq, --eval-episodes
+# and --num-threads instead (the command above).
 defaults: &defaults
   policy: MlpPolicy
   n_envs: 16
@@ -22,19 +28,20 @@ defaults: &defaults
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs:
-    net_arch: {pi: [64, 64], vf: [64, 64]}
-    log_std_init: -1.0
-    activation_fn: tanh
-  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
-  env_kwargs: {}
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0, activation_fn=nn.Tanh)"
+  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
+
+# train.py only, for every task (a mapping under an env id here overrides them for that task):
+#   eval_freq     environment steps between evaluations; eval_episodes per evaluation
+#   torch_threads torch's intra-op threads (the batch's own threads need the cores)
+train.py:
   eval_freq: 50000
   eval_episodes: 8
   torch_threads: 1
 
 # PitchHold: the best trial of the Optuna study (trial 5 of pitchhold-200k, docs/agents.md,
-# "Hyperparameter search"), adopted after a 3-seed, 1M-step repeat on today's model beat the
-# defaults above on every seed (docs/agents.md, "Training")
+# "Hyperparameter search"), adopted after a 3-seed, 1M-step repeat on the current model beat
+# the defaults above on every seed (docs/agents.md, "Training")
 Aerobat/PitchHold-v1:
   <<: *defaults
   n_steps: 128
@@ -43,10 +50,7 @@ Aerobat/PitchHold-v1:
   gae_lambda: 0.9749999358231067
   learning_rate: 0.0005632959559207648
   ent_coef: 0.0007732975432348746
-  policy_kwargs:
-    net_arch: {pi: [128, 128], vf: [128, 128]}
-    log_std_init: -0.5381518127721943
-    activation_fn: tanh
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-0.5381518127721943, activation_fn=nn.Tanh)"
 
 Aerobat/PitchTrack-v1:
   <<: *defaults
