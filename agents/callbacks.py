@@ -3,7 +3,9 @@ metrics, from :mod:`aerobat_gym.metrics`), checkpoints and stops."""
 
 from __future__ import annotations
 
+import time
 from collections import defaultdict
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -97,6 +99,34 @@ class PitchEpisodes:
         self._errors[i] = errors
 
 
+def evaluation_line(
+    step: int,
+    rewards: Sequence[float],
+    rmse: Sequence[float],
+    survived: Sequence[bool],
+    fps: float,
+    best: bool = False,
+) -> str:
+    """The console line of one evaluation during training.
+
+    Args:
+        step: the step counter at the evaluation.
+        rewards: each episode's return.
+        rmse: each episode's wingbeat-mean pitch RMSE (rad; shown in degrees).
+        survived: whether each episode ran to its time limit.
+        fps: environment steps per second of this session so far (evaluations included).
+        best: the best mean return of the run so far.
+    """
+    r = np.asarray(rewards, dtype=float)
+    return (
+        f"eval step {step}: return {r.mean():.2f} +/- {r.std():.2f} ({r.size} episode"
+        f"{'' if r.size == 1 else 's'}), "
+        f"pitch RMSE {np.degrees(np.mean(rmse)):.2f} deg (wingbeat mean), survival "
+        f"{int(np.sum(survived))}/{len(survived)}, {fps:.0f} steps/s"
+        + ("  (new best)" if best else "")
+    )
+
+
 class RunCallback(BaseCallback):
     """Evaluations, checkpoints and clean stops of a training run (see :mod:`agents.runs`).
 
@@ -117,6 +147,7 @@ class RunCallback(BaseCallback):
         start_step: the step counter training starts from.
         stop_at: the budget (a rollout boundary).
         stats_now: the normalization statistics now (None without normalization).
+        report: called with each evaluation's console line (:func:`evaluation_line`).
     """
 
     def __init__(
@@ -132,6 +163,7 @@ class RunCallback(BaseCallback):
         start_step: int,
         stop_at: int,
         stats_now=lambda: None,
+        report=None,
     ) -> None:
         super().__init__()
         self.eval_env = eval_env
@@ -143,6 +175,9 @@ class RunCallback(BaseCallback):
         self.checkpoint_freq = int(checkpoint_freq)
         self.stop_at = int(stop_at)
         self.stats_now = stats_now
+        self.report = report
+        self._start_step = int(start_step)
+        self._t0 = time.perf_counter()
         self._last = int(start_step)
         self.boundary_step = int(start_step)
         self.boundary_stats: Any = None
@@ -181,7 +216,10 @@ class RunCallback(BaseCallback):
             return_episode_rewards=True,
             callback=pitch,
         )
-        self.eval_state.add(step, rewards, lengths)
+        best = self.eval_state.add(step, rewards, lengths)
+        if self.report is not None:
+            fps = (step - self._start_step) / max(time.perf_counter() - self._t0, 1e-9)
+            self.report(evaluation_line(step, rewards, pitch.rmse, pitch.survived, fps, best))
         self.logger.record("eval/mean_reward", float(np.mean(rewards)))
         self.logger.record("eval/mean_ep_length", float(np.mean(lengths)))
         self.logger.record("eval/pitch_rmse_wingbeat_deg", float(np.degrees(np.mean(pitch.rmse))))

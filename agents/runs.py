@@ -6,6 +6,7 @@ A run folder holds everything needed to rerun, resume or evaluate it (docs/contr
     runs/<env>/<name>/
         config.yaml              env id, seed, step budget, resolved hyperparameters
         command.txt              every command line that trained in this folder
+        train.log                the evaluation lines printed during training, every session
         meta.json                versions, git hash, steps and wall time, per session
         checkpoints/step_<N>/    model.zip, vecnormalize.npz, state.json: complete or absent
         model.zip                copy of the newest checkpoint's model

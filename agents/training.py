@@ -41,6 +41,8 @@ from agents.stats import NormStats
 
 #: evaluation episodes use their own seeds, never those of training
 EVAL_SEED_OFFSET = 10_000
+#: the run folder's log of the evaluation lines printed during training
+TRAIN_LOG = "train.log"
 #: SB3's n_steps when a hyperparameter block does not set it
 SB3_N_STEPS = 2048
 
@@ -314,6 +316,13 @@ class Session:
         self._write_meta(cb.boundary_step)
         return ck
 
+    def _report(self, line: str) -> None:
+        """Print an evaluation's line (above the progress bar, or alone with none) and keep it
+        in the run folder's train.log."""
+        print(line, flush=True)
+        assert self.run is not None
+        files.append_line(self.run.path / TRAIN_LOG, line)
+
     def _write_meta(self, steps: int) -> None:
         assert self.run is not None
         wall = time.perf_counter() - self._t0
@@ -383,6 +392,7 @@ class Session:
             start_step=self.steps_before,
             stop_at=self.total,
             stats_now=self.stats_now,
+            report=self._report,
         )
         if self.stop_signal is not None:
             self._callback.request_stop()
