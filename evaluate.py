@@ -110,7 +110,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         action="extend",
         default=[],
         help="run folders to evaluate (several: training seeds, also aggregated together; "
-        "--run A --run B and --runs A B alike)",
+        "--run A --run B and --runs A B alike): train.py's, or rl_zoo3.train's "
+        "(<log>/ppo/<Env-Id>_<n>/; its final model, and its statistics only with "
+        "--trust-pickle: they are a pickle)",
     )
     ap.add_argument("--baseline", action="store_true", help="evaluate the paper's controller")
     ap.add_argument(
@@ -136,8 +138,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     cli.add_progress(ap)
     cli.add_trust_pickle(
         ap,
-        "allow runs whose files need pickle (vecnormalize.pkl of old runs, model files "
-        "with unknown pickled entries); a pickle can run code, so only for files you trust",
+        "allow runs whose files need pickle (vecnormalize.pkl of old runs and of rl-zoo3 "
+        "runs, model files with unknown pickled entries); a pickle can run code, so only for "
+        "files you trust",
     )
     cli.add_foreign_envs(ap)
     ap.add_argument(

@@ -158,8 +158,12 @@ def model_num_timesteps(path: str | Path) -> int:
     return steps
 
 
-def check_model_file(path: str | Path) -> dict[str, Any]:
+def check_model_file(path: str | Path, stand_ins: frozenset[str] = frozenset()) -> dict[str, Any]:
     """Everything :func:`load_ppo` checks before SB3 reads the file; returns ``data``.
+
+    Args:
+        stand_ins: more entries that the caller replaces (they may hold pickled objects,
+            which are then never decoded).
 
     Raises:
         LoadError: naming the entry that is unknown, pickled where it may not be, or refused
@@ -170,7 +174,7 @@ def check_model_file(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     data = read_model_data(path)
     for key, value in data.items():
-        if key in PICKLED_ENTRIES:
+        if key in PICKLED_ENTRIES or key in stand_ins:
             continue
         if key not in PLAIN_ENTRIES:
             raise LoadError(
@@ -247,6 +251,7 @@ def load_ppo(
     device: str = "cpu",
     tensorboard_log: str | None = None,
     trust_pickle: bool = False,
+    stand_ins: Mapping[str, Any] | None = None,
 ):
     """A PPO model from ``path`` without unpickling (see the module docstring).
 
@@ -258,6 +263,8 @@ def load_ppo(
         device: torch device.
         tensorboard_log: where a resumed run logs (the file's own path is never used).
         trust_pickle: load with SB3's own unpickling (the file can then run code).
+        stand_ins: values for more entries of ``data`` (rl-zoo3 saves ``learning_rate`` as a
+            pickled schedule; a model loaded to predict needs only its constant).
 
     Raises:
         LoadError: unreadable, not a PPO model for these spaces and hyperparameters, or a
@@ -268,9 +275,11 @@ def load_ppo(
     path = Path(path)
     custom: dict[str, Any] = {"tensorboard_log": tensorboard_log}
     read_model_data(path)  # sizes, names and nesting, even for a file trusted with pickle
+    extra = dict(stand_ins or {})
     if not trust_pickle:
-        data = check_model_file(path)
+        data = check_model_file(path, frozenset(extra))
         custom.update(_replacements(hp, observation_space, action_space))
+        custom.update(extra)
         custom = {k: v for k, v in custom.items() if k in data or k == "tensorboard_log"}
         left = sorted(PICKLED_ENTRIES & set(data) - set(custom))
         if left:  # cannot happen (every pickled entry has a stand-in): never let SB3 decode one

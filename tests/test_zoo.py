@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import io
+import json
 import subprocess
 import sys
 import zipfile
@@ -124,11 +125,11 @@ def test_zoo_yaml_reads_ordered_dicts_and_no_other_tag(tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_rl_zoo3_trains_with_our_file(tmp_path) -> None:
+@needs_zoo
+def test_rl_zoo3_trains_with_our_file_and_evaluate_reads_its_run(tmp_path) -> None:
     """The documented zoo command on a tiny budget (``-n``, smaller batches by ``-params``),
-    with one evaluation: it trains, evaluates and saves, with our hyperparameters."""
-    if importlib.util.find_spec("rl_zoo3") is None:
-        pytest.skip("rl_zoo3 is not installed (pip install -e '.[zoo]')")
+    with one evaluation: it trains, evaluates and saves, with our hyperparameters; then
+    ``evaluate.py --runs`` evaluates the zoo's run folder, with ``--trust-pickle`` only."""
     env_id = "Aerobat/PitchHold-v1"
     cmd = [
         sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id,
@@ -137,13 +138,13 @@ def test_rl_zoo3_trains_with_our_file(tmp_path) -> None:
         "-n", "256", "--seed", "0", "--device", "cpu", "-f", str(tmp_path / "logs"),
         "-params", "n_envs:2", "n_steps:64", "batch_size:64", "n_epochs:1",
     ]  # fmt: skip
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     (run,) = (tmp_path / "logs" / "ppo").iterdir()
     name = env_id.replace("/", "-")
     assert (run / f"{name}.zip").is_file() and (run / "evaluations.npz").is_file()
     assert (run / name / "vecnormalize.pkl").is_file()
-    saved = _zoo_config(run / name / "config.yml")
+    saved = load_zoo_yaml(run / name / "config.yml")
     ours = yaml.safe_load(DEFAULT_HYPERPARAMS.read_text())[env_id]
     overridden = {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}
     assert saved == {**ours, **overridden}
@@ -152,8 +153,6 @@ def test_rl_zoo3_trains_with_our_file(tmp_path) -> None:
     # two small updates move it little, and the network has ppo.yml's width
     import torch
 
-    from agents.ppo import load_hyperparams
-
     pk = load_hyperparams(env_id)["policy_kwargs"]
     width = pk["net_arch"]["vf"][-1]
     with zipfile.ZipFile(run / f"{name}.zip") as z, z.open("policy.pth") as fh:
@@ -161,15 +160,24 @@ def test_rl_zoo3_trains_with_our_file(tmp_path) -> None:
     assert torch.allclose(weights["log_std"], torch.tensor(pk["log_std_init"]), atol=0.05)
     assert weights["mlp_extractor.value_net.2.weight"].shape == (width, width)
 
-
-def _zoo_config(path: Path) -> dict:
-    """The zoo's saved config.yml (an OrderedDict YAML tag), read without running any tag."""
-
-    class Loader(yaml.SafeLoader):
-        pass
-
-    def pairs(loader, node):
-        return dict(loader.construct_sequence(node.value[0], deep=True))
-
-    Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", pairs)
-    return yaml.load(path.read_text(), Loader=Loader)  # a safe loader
+    # evaluate.py on the zoo's run folder: refused without --trust-pickle, naming it
+    evaluate = [
+        sys.executable, "evaluate.py", "--env", env_id, "--runs", str(run), "--episodes", "1",
+        "--no-progress", "--bootstrap-reps", "100",
+    ]  # fmt: skip
+    out = tmp_path / "eval"
+    r = subprocess.run([*evaluate, "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 2, (r.stdout + r.stderr)[-3000:]
+    assert "is an rl-zoo3 run" in r.stderr and "pass --trust-pickle" in r.stderr
+    assert not out.exists()
+    r = subprocess.run(
+        [*evaluate, "--out", str(out), "--trust-pickle"],
+        cwd=ROOT, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    assert "is an rl-zoo3 run; its final model" in r.stdout
+    report = json.loads((out / "report.json").read_text())
+    text = json.dumps(report)
+    assert run.name in text and "Traceback" not in r.stderr
+    episodes = list(out.glob("**/*episodes*.csv"))
+    assert episodes, sorted(p.name for p in out.rglob("*"))

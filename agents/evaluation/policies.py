@@ -97,7 +97,14 @@ class RunPolicy:
         allow_foreign_env: bool = False,
     ) -> None:
         from agents.runs import RunFolder
+        from agents.zoo import is_zoo_run
 
+        #: what to print about the evaluation of this run
+        self.notes: list[str] = []
+        self.zoo: Any = None
+        if is_zoo_run(run_dir):
+            self._init_zoo(Path(run_dir), which, trust_pickle, allow_foreign_env)
+            return
         folder = RunFolder(run_dir)
         self.run_dir = folder.path
         self.config = folder.config(allow_foreign_env)
@@ -116,6 +123,54 @@ class RunPolicy:
                     raise  # the file itself is bad, not pruned under us
         self.model_path = ck.model
         self.num_timesteps = ck.num_timesteps
+
+    def _init_zoo(
+        self, run_dir: Path, which: str, trust_pickle: bool, allow_foreign_env: bool
+    ) -> None:
+        """An rl-zoo3 run folder (:func:`agents.zoo.read_zoo_run`): its final model, loaded
+        without unpickling, and its ``vecnormalize.pkl``, a pickle, only with
+        ``trust_pickle``. The zoo overwrites that file at the end of training, so it belongs to
+        the final model, and the final model is the one evaluated."""
+        from agents.model_io import load_ppo, model_num_timesteps
+        from agents.stats import NormStats
+        from agents.zoo import read_zoo_run
+
+        zoo = read_zoo_run(run_dir, allow_foreign_env)
+        hp = zoo.hyperparams
+        if zoo.stats is not None and not trust_pickle:
+            raise StatsError(
+                f"{run_dir} is an rl-zoo3 run: its statistics {zoo.stats} are a pickle, and "
+                "loading a pickle can run code; pass --trust-pickle if you trust this run"
+            )
+        self.zoo, self.run_dir = zoo, zoo.path
+        self.num_timesteps = model_num_timesteps(zoo.model)
+        self.config = zoo.config(self.num_timesteps)
+        self.env_kwargs = dict(hp.get("env_kwargs") or {})
+        env = make_env(zoo.env_id, self.env_kwargs, f"{zoo.path} (its config.yml)")
+        self.observation_space, self.action_space = env.observation_space, env.action_space
+        env.close()
+        self.model = load_ppo(
+            zoo.model,
+            hp,
+            self.observation_space,
+            self.action_space,
+            trust_pickle=trust_pickle,
+            stand_ins={"learning_rate": hp.get("learning_rate", 3e-4)},
+        )
+        self.model_path = zoo.model
+        self.stats = None
+        if zoo.stats is not None:
+            self.stats = NormStats.from_pickle(zoo.stats, self.num_timesteps)
+            if self.stats.obs_mean.shape != self.observation_space.shape:
+                raise StatsError(
+                    f"{zoo.stats} normalizes observations of shape {self.stats.obs_mean.shape}; "
+                    f"the run's env has {self.observation_space.shape}"
+                )
+        if which == "best" and zoo.best_model is not None:
+            self.notes.append(
+                f"note: {run_dir} is an rl-zoo3 run; its final model {zoo.model.name} is "
+                "evaluated (its vecnormalize.pkl belongs to that model, not to best_model.zip)"
+            )
 
     def _load(self, ck, hp: Mapping[str, Any], trust_pickle: bool) -> None:
         from agents.model_io import load_ppo
@@ -137,7 +192,12 @@ class RunPolicy:
 
     def training_seeds(self) -> set[int]:
         """Episode seeds the run's training and its evaluations reset with
-        (:func:`training_seeds` of its config and meta.json)."""
+        (:func:`training_seeds` of its config and meta.json; for a zoo run
+        :func:`agents.zoo.training_seeds`)."""
+        if self.zoo is not None:
+            from agents.zoo import training_seeds as zoo_seeds
+
+            return zoo_seeds(self.zoo)
         try:
             meta = load_json(self.run_dir / "meta.json", what="run metadata")
         except ValueError:
@@ -250,6 +310,7 @@ def load_runs(
                     f"{run} was trained on {pol.config['env_id']} with {what}s of shape "
                     f"{want}; {env_id} has {what}s of shape {space.shape}"
                 )
+        notes += pol.notes
         if pol.config["env_id"] != env_id:
             notes.append(
                 f"note: {run} was trained on {pol.config['env_id']}, evaluated on {env_id}"
