@@ -101,7 +101,7 @@ class PitchEpisodes:
 
 def evaluation_line(
     step: int,
-    rewards: Sequence[float],
+    rewards: Sequence[float] | np.ndarray,
     rmse: Sequence[float],
     survived: Sequence[bool],
     fps: float,
@@ -219,7 +219,8 @@ class RunCallback(BaseCallback):
         best = self.eval_state.add(step, rewards, lengths)
         if self.report is not None:
             fps = (step - self._start_step) / max(time.perf_counter() - self._t0, 1e-9)
-            self.report(evaluation_line(step, rewards, pitch.rmse, pitch.survived, fps, best))
+            returns = np.atleast_1d(np.asarray(rewards, dtype=float))
+            self.report(evaluation_line(step, returns, pitch.rmse, pitch.survived, fps, best))
         self.logger.record("eval/mean_reward", float(np.mean(rewards)))
         self.logger.record("eval/mean_ep_length", float(np.mean(lengths)))
         self.logger.record("eval/pitch_rmse_wingbeat_deg", float(np.degrees(np.mean(pitch.rmse))))

@@ -181,3 +181,69 @@ def test_rl_zoo3_trains_with_our_file_and_evaluate_reads_its_run(tmp_path) -> No
     assert run.name in text and "Traceback" not in r.stderr
     episodes = list(out.glob("**/*episodes*.csv"))
     assert episodes, sorted(p.name for p in out.rglob("*"))
+
+
+def _zoo_folder_from(run: Path, root: Path) -> Path:
+    """One of our tiny runs laid out as rl_zoo3.train lays out its runs: the final model as
+    ``<Env-Id>.zip``, its statistics exported to ``<Env-Id>/vecnormalize.pkl``, config.yml (in
+    the zoo's OrderedDict form) and args.yml."""
+    import shutil
+
+    from agents.export import main as export_main
+
+    hp = yaml.safe_load((run / "config.yaml").read_text())["hyperparams"]
+    env_id = "Aerobat/PitchHold-v1"
+    name = env_id.replace("/", "-")
+    zoo = root / "logs" / "ppo" / f"{name}_1"
+    (zoo / name).mkdir(parents=True)
+    shutil.copy(run / "model.zip", zoo / f"{name}.zip")
+    assert export_main([str(run), str(zoo / name / "vecnormalize.pkl"), "--model", "final"]) == 0
+    norm = ", ".join(f"{k}={v!r}" for k, v in hp["normalize"].items())
+    config = {
+        "n_envs": hp["n_envs"], "n_timesteps": hp["n_timesteps"], "policy": "MlpPolicy",
+        "n_steps": hp["n_steps"], "batch_size": hp["batch_size"], "n_epochs": hp["n_epochs"],
+        "normalize": f"dict({norm})",
+        "policy_kwargs": f"dict(net_arch={hp['policy_kwargs']['net_arch']!r})",
+    }  # fmt: skip
+    pairs = yaml.safe_dump([[k, v] for k, v in sorted(config.items())])
+    (zoo / name / "config.yml").write_text(
+        "!!python/object/apply:collections.OrderedDict\n- " + pairs.replace("\n", "\n  ")
+    )
+    args = {"algo": "ppo", "env": env_id, "seed": 0, "eval_freq": 128, "eval_episodes": 1}
+    (zoo / name / "args.yml").write_text(yaml.safe_dump(args))
+    return zoo
+
+
+def test_evaluate_reads_a_zoo_run_folder_with_trust_pickle_only(tiny_run, tmp_path, capsys):
+    """A zoo run folder holding one of our runs' final model and statistics scores exactly as
+    that run does; without --trust-pickle it is refused with an error naming the flag."""
+    import csv
+
+    from conftest import signals_kept
+
+    from evaluate import main as evaluate
+
+    zoo = _zoo_folder_from(tiny_run, tmp_path)
+    common = ["--env", "Aerobat/PitchHold-v1", "--episodes", "2", "--no-progress"]
+    common += ["--bootstrap-reps", "100", "--model", "final"]
+    capsys.readouterr()
+    with signals_kept():
+        assert evaluate([*common, "--runs", str(zoo), "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err
+    assert "is an rl-zoo3 run" in err and "pass --trust-pickle" in err
+    assert not (tmp_path / "no").exists()
+    out = tmp_path / "ev"
+    argv = [*common, "--runs", str(tiny_run), str(zoo), "--trust-pickle", "--out", str(out)]
+    with signals_kept():
+        assert evaluate(argv) == 0
+    with open(out / "episodes.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    by_run: dict[str, list[dict]] = {}
+    for row in rows:
+        by_run.setdefault(row["policy"], []).append(row)
+    assert len(by_run) == 2, sorted(by_run)
+    ours, theirs = by_run.values()
+    assert len(ours) == len(theirs) == 2
+    for a, b in zip(ours, theirs, strict=True):
+        same = {k: v for k, v in a.items() if k not in ("policy", "run")}
+        assert same == {k: v for k, v in b.items() if k not in ("policy", "run")}
