@@ -50,7 +50,7 @@ def loop_step(n, st, ref, wind, kin, lo, hi, g, mp, el):
 
 
 def _stage_inputs(st, ref, kin, lo, hi, g, ws, sc):
-    (y0, _, _, _, _, _, R0, _, _, _, _, _, _, _, crank, lens, lensd, lensdd, ks, _, _, _) = sc
+    (y0, _, _, _, _, _, R0, _, _, _, _, _, _, _, crank, lens, lensd, lensdd, ks, _, _, _, _) = sc
     for i in range(3):
         y0[i] = st[it.S.position + i]
         y0[3 + i] = st[it.S.velocity + i]
