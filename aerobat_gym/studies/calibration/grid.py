@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from aerobat_gym.params import AerobatParams
+from aerobat_gym.params import AerobatParams, BodyDragParams
 from aerobat_gym.studies.reproduction import BUDGETS, Budget, TargetResult, run_reproduction
 
 #: The reproduction's full searches, without the Floquet analysis, the reference sweep and
@@ -44,11 +44,26 @@ _SCALES = {
 }
 _CAP = 3.0
 
-#: The published values of the calibrated parameters, where one exists: a grid point counts a
-#: departure for each it changes. The balance has none (the paper publishes no balance), so it
-#: is always calibrated; the body length is the lab's 100 mm [docs/model.md §5] and the plate
-#: chord the lab's 2020 0.10 m [docs/model.md §10]. Balance first, the others only if needed.
-PUBLISHED_VALUES: dict[str, float] = {"mass.body_length": 0.10, "aero.plate_chord": 0.10}
+#: The models a calibration can start from (``--model``): the paper's v1 robot
+#: (:meth:`AerobatParams.paper_2021`, whose documented calibration the default reproduces) and
+#: the robot as built (:meth:`AerobatParams.as_built`: plates behind the bones, passive
+#: feathering, inflow, body drag, micro-servo FDCs).
+MODELS: dict[str, Callable[[], AerobatParams]] = {
+    "paper_2021": AerobatParams.paper_2021,
+    "as_built": AerobatParams.as_built,
+}
+
+#: The published values of the calibrated parameters, per model, where one exists: a grid
+#: point counts a departure for each it changes. The balance has none (the paper publishes no
+#: balance), so it is always calibrated; the body length is the lab's 100 mm [docs/model.md §5]
+#: and the plate chord the lab's 2020 0.10 m [docs/model.md §10]. On the as-built model the
+#: feathering stiffness and the body-drag scale have no published value either (ours, from
+#: docs/as_built_wing_sources.md §2-3), so only the chord counts. Balance first, the others
+#: only if needed.
+PUBLISHED_VALUES: dict[str, dict[str, float]] = {
+    "paper_2021": {"mass.body_length": 0.10, "aero.plate_chord": 0.10},
+    "as_built": {"aero.plate_chord": 0.10},
+}
 
 
 def violation(targets: list[TargetResult]) -> float:
@@ -70,39 +85,205 @@ def violation(targets: list[TargetResult]) -> float:
     return total
 
 
+#: Axes whose key is not a parameter but a rule: the value gives overrides of the point's
+#: parameters (computed after the plain axes and the tied keys are applied). The body-drag
+#: scale multiplies every drag area of the streamlined preset sized from the point's body
+#: (:meth:`BodyDragParams.preset`, the as-built body).
+RULE_AXES: dict[str, Callable[[AerobatParams, float], dict[str, Any]]] = {
+    "body_drag.scale": lambda p, s: BodyDragParams.preset("streamlined", p.mass, s),
+}
+
+#: How the markdown and the plot show an axis: label, unit, factor from SI, number format.
+#: An axis not listed shows its key and its SI value.
+AXIS_DISPLAY: dict[str, tuple[str, str, float, str]] = {
+    "mass.balance": ("balance", "mm", 1e3, "{:+.0f}"),
+    "mass.body_length": ("body length", "mm", 1e3, "{:.0f}"),
+    "aero.plate_chord": ("chord", "mm", 1e3, "{:.0f}"),
+    "feathering.stiffness_radius": ("feathering stiffness", "N m/rad", 1.0, "{:.3g}"),
+    "body_drag.scale": ("body drag", "x", 1.0, "{:.3g}"),
+}
+
+
+def axis_label(key: str) -> str:
+    """``"balance (mm)"``: the axis' name and unit as the table and the plot head it."""
+    name, unit, _, _ = AXIS_DISPLAY.get(key, (key, "", 1.0, "{:.4g}"))
+    return f"{name} ({unit})" if unit else name
+
+
+def axis_value(key: str, value: float) -> str:
+    """One value of an axis in its display unit (``-0.022`` of the balance: ``"-22"``)."""
+    _, _, factor, fmt = AXIS_DISPLAY.get(key, (key, "", 1.0, "{:.4g}"))
+    return fmt.format(value * factor)
+
+
+def _legacy_axes(d: dict[str, Any]) -> dict[str, tuple[float, ...]]:
+    """The three fixed axes of a ``calibration.json`` written before the axes were data."""
+    return {
+        "mass.balance": tuple(d["balance_m"]),
+        "mass.body_length": tuple(d["body_length_m"]),
+        "aero.plate_chord": tuple(d["plate_chord_m"]),
+    }
+
+
 @dataclass(frozen=True)
 class CalibrationGrid:
-    """The points of the calibration: every combination of the values below.
+    """The points of the calibration: every combination of the axes' values.
 
     Attributes:
-        balance: mass.balance values, m.
-        body_length: mass.body_length values, m.
-        plate_chord: aero.plate_chord values, m.
+        axes: ordered mapping of a dotted parameter key (``"mass.balance"``, SI units) or a
+            :data:`RULE_AXES` key to its values; the first axis varies slowest. The first two
+            are the plot's image axes, the third its panels.
+        tied: derived keys, ``{key: (axis key, factor)}``: at every point ``key`` is the
+            factor times that axis' value (the humerus plate's feathering stiffness at 1/20
+            of the radius plate's: the same Cauchy number, docs/feathering.md).
+
+    Raises:
+        ValueError: an axis with no values, a repeated or non-finite value, or a tied key
+            naming an axis the grid does not have.
     """
 
-    balance: tuple[float, ...] = (-0.016, -0.019, -0.022, -0.025)
-    body_length: tuple[float, ...] = (0.10, 0.15, 0.20)
-    plate_chord: tuple[float, ...] = (0.10, 0.12)
+    axes: dict[str, tuple[float, ...]] = field(
+        default_factory=lambda: {
+            "mass.balance": (-0.016, -0.019, -0.022, -0.025),
+            "mass.body_length": (0.10, 0.15, 0.20),
+            "aero.plate_chord": (0.10, 0.12),
+        }
+    )
+    tied: dict[str, tuple[str, float]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        axes = {str(k): tuple(float(v) for v in vs) for k, vs in self.axes.items()}
+        if not axes:
+            raise ValueError("CalibrationGrid.axes is empty; valid: at least one axis")
+        for key, values in axes.items():
+            if not values or len(set(values)) != len(values):
+                raise ValueError(
+                    f"CalibrationGrid axis {key!r} = {values}; valid: one or more distinct values"
+                )
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError(f"CalibrationGrid axis {key!r} = {values}; valid: finite values")
+        for key, (src, factor) in self.tied.items():
+            if src not in axes:
+                raise ValueError(
+                    f"CalibrationGrid.tied[{key!r}] follows {src!r}; valid: one of the axes "
+                    f"{list(axes)}"
+                )
+            if key in axes:
+                raise ValueError(f"CalibrationGrid.tied key {key!r} is also an axis")
+            if not (isinstance(factor, (int, float)) and math.isfinite(factor)):
+                raise ValueError(f"CalibrationGrid.tied[{key!r}] factor {factor!r}; valid: finite")
+        object.__setattr__(self, "axes", axes)
+        object.__setattr__(
+            self, "tied", {str(k): (str(s), float(f)) for k, (s, f) in self.tied.items()}
+        )
 
     def points(self) -> list[dict[str, float]]:
-        return [
-            {"mass.balance": b, "mass.body_length": L, "aero.plate_chord": c}
-            for b, L, c in itertools.product(self.balance, self.body_length, self.plate_chord)
-        ]
+        """Every combination of the axes' values, ``{axis key: value}``, the last axis fastest."""
+        keys = list(self.axes)
+        return [dict(zip(keys, vs, strict=True)) for vs in itertools.product(*self.axes.values())]
+
+    def overrides(self, point: dict[str, float], base: AerobatParams) -> dict[str, Any]:
+        """The :meth:`AerobatParams.replace` overrides of one point on ``base``: the plain axes,
+        the tied keys, then the :data:`RULE_AXES` rules evaluated on the result."""
+        plain = {k: v for k, v in point.items() if k not in RULE_AXES}
+        plain.update({key: factor * point[src] for key, (src, factor) in self.tied.items()})
+        out: dict[str, Any] = dict(plain)
+        p = base.replace(plain)
+        for key, value in point.items():
+            if key in RULE_AXES:
+                out.update(RULE_AXES[key](p, value))
+        return out
+
+    def edges(self, point: dict[str, float]) -> list[str]:
+        """The axes (of two or more values) on which ``point`` takes the lowest or the highest
+        value: a calibrated value there may sit short of the best one."""
+        out = []
+        for key, values in self.axes.items():
+            if len(values) > 1 and key in point:
+                v = point[key]
+                if math.isclose(v, min(values), abs_tol=1e-12) or math.isclose(
+                    v, max(values), abs_tol=1e-12
+                ):
+                    out.append(key)
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "balance_m": list(self.balance),
-            "body_length_m": list(self.body_length),
-            "plate_chord_m": list(self.plate_chord),
+            "axes": {k: list(v) for k, v in self.axes.items()},
+            "tied": {k: [s, f] for k, (s, f) in self.tied.items()},
         }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CalibrationGrid:
+        """Inverse of :meth:`to_dict`; also reads the three fixed axes of an older
+        ``calibration.json`` (``balance_m``, ``body_length_m``, ``plate_chord_m``)."""
+        if "axes" not in d:
+            return cls(axes=_legacy_axes(d))
+        return cls(
+            axes={k: tuple(v) for k, v in d["axes"].items()},
+            tied={k: (s, f) for k, (s, f) in d.get("tied", {}).items()},
+        )
+
+
+#: The paper model's grid: balance, body length and chord (docs/calibration.md).
+PAPER_2021_GRID = CalibrationGrid()
+
+#: The as-built model's grid: balance x feathering stiffness (the humerus plate's tied at
+#: 1/20), the chord left at 0.12 m (a third axis would triple the ~4 h cost; the robustness
+#: grading moves it +-10 %).
+#:
+#: Balance, -50 to +50 mm: the KS plane from 100 mm ahead of the body CoM to 100 mm behind it,
+#: the ends of the 200 mm body (d = -ks_x m_body / m_total = -ks_x / 2). With the body held
+#: (nominal FDCs, inflow on) the feathered plates' force lies mostly along body x (forward
+#: 0.53 W, lift 0.16 W at 0.04 N m/rad), so the balance moves the pitch moment only by
+#: -d L: 0.03 mN m per mm, against +8.3 mN m nose up at the v1 -22 mm. A few mm around -22
+#: mm, as on the v1 grid, would leave the moment where it is. Over the 16 corners of the FDC
+#: box the balance of zero moment lies at -85 mm or beyond at 0.02 N m/rad and at +77 mm or
+#: beyond at 0.04, both outside the body: the grid takes the whole range the body allows, and
+#: the stiffness does the coarse trim (the best balance may well sit on an edge; the report
+#: says so).
+#:
+#: Stiffness, 0.02-0.09 N m/rad (docs/feathering.md's plausible range, log-spaced): the held
+#: moment turns from nose down (-4.8 mN m at 0.02) to nose up (+8.3 at 0.04) inside it, so
+#: 0.03 sits between; above 0.09 the twist falls below the 20-45 deg of flapping wings.
+AS_BUILT_GRID = CalibrationGrid(
+    axes={
+        "mass.balance": (-0.05, -0.025, 0.0, 0.025, 0.05),
+        "feathering.stiffness_radius": (0.02, 0.025, 0.03, 0.04, 0.06, 0.09),
+    },
+    tied={"feathering.stiffness_humerus": ("feathering.stiffness_radius", 1.0 / 20.0)},
+)
+
+#: The full grid of each model.
+GRIDS: dict[str, CalibrationGrid] = {"paper_2021": PAPER_2021_GRID, "as_built": AS_BUILT_GRID}
+
+#: The tiny budget's grid of each model: two points, to exercise every step.
+TINY_GRIDS: dict[str, CalibrationGrid] = {
+    "paper_2021": CalibrationGrid(
+        axes={
+            "mass.balance": (-0.02,),
+            "mass.body_length": (0.15,),
+            "aero.plate_chord": (0.10, 0.12),
+        }
+    ),
+    "as_built": CalibrationGrid(
+        axes={"mass.balance": (-0.022,), "feathering.stiffness_radius": (0.04, 0.09)},
+        tied=dict(AS_BUILT_GRID.tied),
+    ),
+}
 
 
 @dataclass
 class PointResult:
-    """The procedure's outcome at one grid point."""
+    """The procedure's outcome at one grid point.
 
-    overrides: dict[str, float]
+    ``point`` holds the grid coordinates (axis key -> value, SI; default: ``overrides``, as in
+    a ``calibration.json`` written before the axes were data) and ``overrides`` the parameter
+    overrides they give on the model ``model`` (a :data:`MODELS` key), tied and rule keys
+    expanded.
+    """
+
+    overrides: dict[str, Any]
     l_ref_zp: np.ndarray
     K_c: np.ndarray
     targets: list[TargetResult]
@@ -111,6 +292,14 @@ class PointResult:
     #: of those under which it does not (None until :func:`grade_robustness` has run)
     robust_to: list[str] | None = None
     fragile_to: list[str] | None = None
+    point: dict[str, float] | None = None
+    model: str = "paper_2021"
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"PointResult.model {self.model!r}; valid: one of {list(MODELS)}")
+        if self.point is None:
+            self.point = {k: float(v) for k, v in self.overrides.items()}
 
     @property
     def targets_met(self) -> int:
@@ -122,10 +311,11 @@ class PointResult:
 
     @property
     def departures(self) -> int:
-        """How many calibrated values differ from their published ones (PUBLISHED_VALUES)."""
+        """How many calibrated values differ from their published ones
+        (``PUBLISHED_VALUES[model]``)."""
         return sum(
             1
-            for key, published in PUBLISHED_VALUES.items()
+            for key, published in PUBLISHED_VALUES[self.model].items()
             if key in self.overrides and abs(self.overrides[key] - published) > 1e-9
         )
 
@@ -136,15 +326,20 @@ class PointResult:
 
     def rank_key(self) -> tuple[int, int, int, float]:
         """Sort key: more targets met; then robustness, more of the one-at-a-time perturbations
-        (:data:`.sensitivity.PERTURBATIONS`) under which the hold survives with the point's own
-        zero path and gains (a calibration on a knife edge says little about the robot); then
-        fewer departures from published values (a value is changed only if needed); then less
-        violation."""
+        (:data:`.sensitivity.PERTURBATIONS` of the model) under which the hold survives with
+        the point's own zero path and gains (a calibration on a knife edge says little about
+        the robot); then fewer departures from published values (a value is changed only if
+        needed); then less violation."""
         return (-self.targets_met, -self.perturbations_held, self.departures, self.violation)
 
+    def params(self) -> AerobatParams:
+        """The point's parameters: the model's with ``overrides``."""
+        return MODELS[self.model]().replace(self.overrides)
+
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> PointResult:
-        """Inverse of :meth:`to_dict` (a point of a saved ``calibration.json``)."""
+    def from_dict(cls, d: dict[str, Any], model: str = "paper_2021") -> PointResult:
+        """Inverse of :meth:`to_dict` (a point of a saved ``calibration.json``); ``model`` is
+        the file's, for a point that does not record its own."""
         targets = [
             TargetResult(
                 name=t["name"],
@@ -155,18 +350,23 @@ class PointResult:
             )
             for t in d["targets"]
         ]
+        point = d.get("point")
         return cls(
-            overrides={k: float(v) for k, v in d["overrides"].items()},
+            overrides={k: _number(v) for k, v in d["overrides"].items()},
             l_ref_zp=np.asarray(d["l_ref_zp_mm"], dtype=float) * 1e-3,
             K_c=np.asarray(d["K_c_m_per_rad"], dtype=float),
             targets=targets,
             summary=dict(d.get("summary", {})),
             robust_to=d.get("robust_to"),
             fragile_to=d.get("fragile_to"),
+            point=None if point is None else {k: float(v) for k, v in point.items()},
+            model=str(d.get("model", model)),
         )
 
     def to_dict(self) -> dict[str, Any]:
         return {
+            "model": self.model,
+            "point": self.point,
             "overrides": self.overrides,
             "l_ref_zp_mm": (self.l_ref_zp * 1e3).tolist(),
             "K_c_m_per_rad": self.K_c.tolist(),
@@ -180,12 +380,25 @@ class PointResult:
         }
 
 
+def _number(v: Any) -> Any:
+    """A saved override: numbers as float, anything else (a bool, a name) as saved."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+
 def evaluate_point(
-    overrides: dict[str, float], budget: Budget, *, seed: int = 0, base: AerobatParams | None = None
+    overrides: dict[str, Any],
+    budget: Budget,
+    *,
+    seed: int = 0,
+    base: AerobatParams | None = None,
+    model: str = "paper_2021",
+    point: dict[str, float] | None = None,
 ) -> PointResult:
     """Run the paper's procedure (the reproduction at ``budget``; :data:`CALIBRATION_BUDGET`
-    leaves out the report's extras) with the parameters ``overrides``."""
-    p = (base or AerobatParams()).replace(overrides)
+    leaves out the report's extras) with the parameters ``overrides`` on ``base`` (default the
+    model's, ``MODELS[model]()``); ``point`` is the grid coordinates to record (default
+    ``overrides``)."""
+    p = (base or MODELS[model]()).replace(overrides)
     rep = run_reproduction(budget, seed=seed, params=p)
     cm = rep.closed_metrics
     return PointResult(
@@ -203,7 +416,18 @@ def evaluate_point(
             "open_loop_max_pitch_2s_deg": rep.open_metrics.max_abs_pitch_early_deg,
             "hover_lift_to_weight": rep.lift_to_weight,
         },
+        point=None if point is None else dict(point),
+        model=model,
     )
+
+
+def point_label(point: dict[str, float]) -> str:
+    """``"balance -22 mm, chord 120 mm"``: a point in its axes' display units."""
+    parts = []
+    for key, value in point.items():
+        name, unit, _, _ = AXIS_DISPLAY.get(key, (key, "", 1.0, ""))
+        parts.append(f"{name} {axis_value(key, value)}{' ' + unit if unit else ''}")
+    return ", ".join(parts)
 
 
 def run_grid(
@@ -211,17 +435,21 @@ def run_grid(
     budget: Budget,
     *,
     seed: int = 0,
+    model: str = "paper_2021",
     progress: Callable[[str], None] = lambda label: None,
 ) -> list[PointResult]:
-    """Evaluate every point of ``grid``; ``progress`` is called after each with a label."""
+    """Evaluate every point of ``grid`` on the model ``model`` (a :data:`MODELS` key);
+    ``progress`` is called after each with a label."""
+    if model not in MODELS:
+        raise ValueError(f"calibration model {model!r}; valid: one of {list(MODELS)}")
+    base = MODELS[model]()
     out = []
-    for ov in grid.points():
-        r = evaluate_point(ov, budget, seed=seed)
-        out.append(r)
-        progress(
-            f"d {ov['mass.balance'] * 1e3:+.0f} mm, body {ov['mass.body_length'] * 1e3:.0f} mm, "
-            f"chord {ov['aero.plate_chord'] * 1e3:.0f} mm: {r.targets_met}/6"
+    for pt in grid.points():
+        r = evaluate_point(
+            grid.overrides(pt, base), budget, seed=seed, base=base, model=model, point=pt
         )
+        out.append(r)
+        progress(f"{point_label(pt)}: {r.targets_met}/{len(r.targets)}")
     return out
 
 
@@ -232,17 +460,18 @@ def grade_robustness(
     progress: Callable[[str], None] = lambda label: None,
 ) -> None:
     """Fill each point's ``robust_to``/``fragile_to`` from :func:`.sensitivity.sensitivity` at
-    that point (its own zero path and gains), for the points meeting the most targets (only
-    they can be chosen); ``progress`` is called after each."""
-    from .sensitivity import sensitivity
+    that point (its own zero path and gains, its model's perturbations), for the points
+    meeting the most targets (only they can be chosen); ``progress`` is called after each."""
+    from .sensitivity import PERTURBATIONS, sensitivity
 
     best = max(r.targets_met for r in results)
     for r in results:
         if r.targets_met < best:
             continue
         rows = sensitivity(
-            AerobatParams().replace(r.overrides), r.l_ref_zp, r.K_c, duration=duration
-        )[1:]
+            r.params(), r.l_ref_zp, r.K_c, duration=duration,
+            perturbations=PERTURBATIONS[r.model],
+        )[1:]  # fmt: skip
         r.robust_to = [row.label for row in rows if row.held]
         r.fragile_to = [row.label for row in rows if not row.held]
-        progress(f"robustness {r.overrides}: {r.perturbations_held}/{len(rows)}")
+        progress(f"robustness {point_label(r.point or {})}: {r.perturbations_held}/{len(rows)}")
