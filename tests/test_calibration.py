@@ -1,0 +1,221 @@
+"""The calibration study's machinery: axes as data (tied and rule keys), the models it starts
+from, the generic report and plot, the grid-edge warning, the regrade of a saved
+``calibration.json`` and the as-built model's tiny budget end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aerobat_gym.params import AerobatParams, BodyDragParams, ParameterError
+from aerobat_gym.studies.calibration import PUBLISHED_VALUES, CalibrationGrid, PointResult
+from aerobat_gym.studies.calibration.__main__ import edge_line, load_calibration, markdown, plot
+from aerobat_gym.studies.calibration.grid import AS_BUILT_GRID, GRIDS, MODELS, TINY_GRIDS
+from aerobat_gym.studies.calibration.sensitivity import PERTURBATIONS
+from aerobat_gym.studies.reproduction.targets import TargetResult
+
+ROOT = Path(__file__).resolve().parent.parent
+SAVED = ROOT / "docs" / "data" / "calibration"
+TARGET_NAMES = ["open_loop_no_flip", "closed_loop_hold", "closed_loop_transient",
+                "closed_loop_limit_cycle", "swing", "hover_lift"]  # fmt: skip
+
+THREE_AXES = CalibrationGrid(
+    axes={
+        "mass.balance": (-0.02, 0.0, 0.02),
+        "feathering.stiffness_radius": (0.02, 0.04),
+        "body_drag.scale": (0.5, 1.0),
+    },
+    tied={"feathering.stiffness_humerus": ("feathering.stiffness_radius", 0.05)},
+)
+
+
+def _result(point: dict, n_met: int, grid: CalibrationGrid, model: str = "as_built"):
+    targets = [TargetResult(n, "", 0.0 if i < n_met else 10.0, "", i < n_met)
+               for i, n in enumerate(TARGET_NAMES)]  # fmt: skip
+    summary = {
+        "hold_window_range_deg": [32.0, 33.0], "transient_s": 1.5, "final_change": 0.001,
+        "swing_deg": 12.0, "sink_rate_m_s": 1.0, "forward_speed_m_s": 0.5,
+        "open_loop_max_pitch_2s_deg": 40.0, "hover_lift_to_weight": 0.9,
+    }  # fmt: skip
+    return PointResult(grid.overrides(point, MODELS[model]()), np.full(4, 0.006), np.zeros(4),
+                       targets, summary, point=point, model=model)  # fmt: skip
+
+
+def test_grid_points_tied_and_rule_keys_expand_on_the_model() -> None:
+    pts = THREE_AXES.points()
+    assert len(pts) == 3 * 2 * 2 and list(pts[0]) == list(THREE_AXES.axes)
+    base = AerobatParams.as_built()
+    pt = {"mass.balance": 0.02, "feathering.stiffness_radius": 0.04, "body_drag.scale": 2.0}
+    ov = THREE_AXES.overrides(pt, base)
+    assert ov["feathering.stiffness_humerus"] == pytest.approx(0.002)
+    assert "body_drag.scale" not in ov
+    # the rule is the streamlined preset of the point's body, scaled: twice the as-built areas
+    assert ov["body_drag.cda_axial"] == pytest.approx(2.0 * base.body_drag.cda_axial)
+    assert ov["body_drag.cda_y"] == pytest.approx(2.0 * base.body_drag.cda_y)
+    p = base.replace(ov)
+    assert (p.mass.balance, p.feathering.stiffness_radius) == (0.02, 0.04)
+    # at scale 1 the rule gives back the as-built body exactly
+    one = THREE_AXES.overrides({**pt, "body_drag.scale": 1.0}, base)
+    assert {k: one[k] for k in one if k.startswith("body_drag")} == BodyDragParams.preset(
+        "streamlined", base.mass
+    )
+
+
+def test_grid_refuses_bad_axes_naming_the_value() -> None:
+    with pytest.raises(ValueError, match=r"mass\.balance"):
+        CalibrationGrid(axes={"mass.balance": ()})
+    with pytest.raises(ValueError, match="distinct"):
+        CalibrationGrid(axes={"mass.balance": (0.0, 0.0)})
+    with pytest.raises(ValueError, match=r"aero\.plate_chord"):
+        CalibrationGrid(axes={"mass.balance": (0.0,)},
+                        tied={"mass.body_length": ("aero.plate_chord", 1.0)})  # fmt: skip
+    # an unknown parameter key is refused when the point's parameters are built
+    with pytest.raises(ParameterError, match=r"mass\.balanse"):
+        AerobatParams.as_built().replace(
+            CalibrationGrid(axes={"mass.balanse": (0.0,)}).overrides(
+                {"mass.balanse": 0.0}, AerobatParams.as_built()
+            )
+        )
+
+
+def test_grid_round_trips_and_reads_the_three_fixed_axes_of_old_files() -> None:
+    assert CalibrationGrid.from_dict(json.loads(json.dumps(THREE_AXES.to_dict()))) == THREE_AXES
+    old = {"balance_m": [-0.016, -0.019], "body_length_m": [0.1], "plate_chord_m": [0.1, 0.12]}
+    g = CalibrationGrid.from_dict(old)
+    assert list(g.axes) == ["mass.balance", "mass.body_length", "aero.plate_chord"]
+    assert len(g.points()) == 4
+
+
+def test_as_built_grid_keeps_the_humerus_stiffness_at_the_same_cauchy_number() -> None:
+    base = AerobatParams.as_built()
+    for pt in AS_BUILT_GRID.points():
+        p = base.replace(AS_BUILT_GRID.overrides(pt, base))  # every point is a valid model
+        assert p.feathering.stiffness_humerus == pytest.approx(p.feathering.stiffness_radius / 20)
+    assert set(GRIDS) == set(TINY_GRIDS) == set(MODELS) == set(PUBLISHED_VALUES)
+    # the documented plausible stiffness range, inside the grid
+    ks = AS_BUILT_GRID.axes["feathering.stiffness_radius"]
+    assert min(ks) <= 0.02 and max(ks) >= 0.09
+
+
+def test_edge_warning_names_the_axes_the_chosen_point_sits_on() -> None:
+    inner = {"mass.balance": 0.0, "feathering.stiffness_radius": 0.02, "body_drag.scale": 0.5}
+    assert THREE_AXES.edges(inner) == ["feathering.stiffness_radius", "body_drag.scale"]
+    # an axis of one value is fixed, not calibrated: never an edge
+    one = CalibrationGrid(axes={"mass.balance": (0.0,), "aero.plate_chord": (0.1, 0.12)})
+    assert one.edges({"mass.balance": 0.0, "aero.plate_chord": 0.12}) == ["aero.plate_chord"]
+    results = [_result(pt, 3, THREE_AXES) for pt in THREE_AXES.points()]
+    mid = next(r for r in results if r.point["mass.balance"] == 0.0)
+    mid.targets = [TargetResult(n, "", 0.0, "", True) for n in TARGET_NAMES]
+    best = min(results, key=PointResult.rank_key)
+    assert best is mid
+    md = markdown(results, best, [], THREE_AXES, "cmd", 1.0, model="as_built")
+    edge = [line for line in md.splitlines() if line.startswith("On the grid's edge:")]
+    assert len(edge) == 1
+    assert "feathering stiffness" in edge[0] and "balance" not in edge[0]
+    # a chosen point inside every axis gets no warning
+    inside = CalibrationGrid(axes={"mass.balance": (-0.02, 0.0, 0.02)})
+    r = _result({"mass.balance": 0.0}, 6, inside)
+    assert edge_line(inside, r) is None
+    assert "grid's edge" not in markdown([r], r, [], inside, "cmd", 1.0, model="as_built")
+
+
+def test_markdown_and_plot_are_generic_over_the_axes(tmp_path) -> None:
+    grid4 = CalibrationGrid(
+        axes={**THREE_AXES.axes, "aero.plate_chord": (0.11, 0.13)}, tied=THREE_AXES.tied
+    )
+    for grid in (CalibrationGrid(axes={"mass.balance": (-0.02, 0.0)}), THREE_AXES, grid4):
+        results = [_result(pt, 1 + i % 5, grid) for i, pt in enumerate(grid.points())]
+        best = min(results, key=PointResult.rank_key)
+        md = markdown(results, best, [], grid, "cmd", 1.0, model="as_built")
+        header = next(line for line in md.splitlines() if line.startswith("| balance (mm)"))
+        assert header.count("|") - 1 == len(grid.axes) + 11
+        rows = [line for line in md.splitlines() if line.startswith("| ") and "/6 |" in line]
+        assert len(rows) == len(grid.points())
+        assert f"{best.targets_met}/6 targets" in md
+        path = plot(results, grid, tmp_path / f"cal{len(grid.axes)}.png")
+        assert path.stat().st_size > 1000
+
+
+def test_regrade_reads_the_saved_calibration_and_rebuilds_its_table() -> None:
+    """The saved three-axis grid of the paper model reads back, ranks to the documented choice
+    and gives the documented table (the columns that do not re-fly), row for row."""
+    c = load_calibration(SAVED / "calibration.json")
+    assert c["model"] == "paper_2021" and c["budget"] == "full" and c["seed"] == 0
+    grid, results = c["grid"], c["results"]
+    assert list(grid.axes) == ["mass.balance", "mass.body_length", "aero.plate_chord"]
+    assert len(results) == len(grid.points()) == 24
+    best = min(results, key=PointResult.rank_key)
+    assert best.point == {"mass.balance": -0.022, "mass.body_length": 0.2, "aero.plate_chord": 0.12}
+    assert best.to_dict()["targets"] == c["data"]["chosen"]["targets"]
+    assert best.departures == c["data"]["chosen"]["departures"] == 2
+    md = markdown(results, best, [], grid, "cmd", 1.0, model=c["model"])
+    saved = (SAVED / "calibration.md").read_text(encoding="utf-8").splitlines()
+    table = [line for line in md.splitlines() if line.startswith("| ")][: 2 + len(results)]
+    assert table == [line for line in saved if line.startswith("| ")][: 2 + len(results)]
+    # the documented caveat: two of the chosen values sit on the grid's edge
+    assert grid.edges(best.point) == ["mass.body_length", "aero.plate_chord"]
+
+
+def test_as_built_perturbations_are_the_issue_list() -> None:
+    p = AerobatParams.as_built()
+    rows = {pert.label: pert.overrides(p) for pert in PERTURBATIONS["as_built"]}
+    assert rows["body drag x 2"]["body_drag.cda_axial"] == pytest.approx(2 * p.body_drag.cda_axial)
+    assert rows["body drag x 0.5"]["body_drag.cda_z"] == pytest.approx(0.5 * p.body_drag.cda_z)
+    assert rows["plate chord +10 %"] == {
+        "aero.plate_chord": pytest.approx(1.1 * p.aero.plate_chord)
+    }
+    soft = rows["feathering stiffness -30 %"]
+    assert soft["feathering.stiffness_radius"] == pytest.approx(0.7 * p.feathering.stiffness_radius)
+    assert soft["feathering.stiffness_humerus"] == pytest.approx(
+        0.7 * p.feathering.stiffness_humerus
+    )
+    slow = p.replace(rows["FDC bandwidth x 0.5"]).fdc
+    assert slow.bandwidth_hz == pytest.approx(0.5 * p.fdc.bandwidth_hz)
+    assert slow.v_max == p.fdc.v_max and slow.damping_ratio == pytest.approx(1.0)
+    assert len(rows) == 7
+    # the paper model's rows are today's
+    labels = [pert.label for pert in PERTURBATIONS["paper_2021"]]
+    assert labels[0] == "balance -2 mm" and len(labels) == 9
+
+
+def test_departures_count_the_model_s_published_values() -> None:
+    pt = {"mass.body_length": 0.2, "aero.plate_chord": 0.12}
+    paper = PointResult(dict(pt), np.zeros(4), np.zeros(4), [], model="paper_2021")
+    built = PointResult(dict(pt), np.zeros(4), np.zeros(4), [], model="as_built")
+    assert (paper.departures, built.departures) == (2, 1)
+    with pytest.raises(ValueError, match="v3"):
+        PointResult({}, np.zeros(4), np.zeros(4), [], model="v3")
+    q = PointResult.from_dict(json.loads(json.dumps(built.to_dict())))
+    assert q.model == "as_built" and q.point == pt and q.to_dict() == built.to_dict()
+
+
+def test_as_built_tiny_budget_runs_end_to_end(tmp_path) -> None:
+    out = tmp_path / "cal"
+    cmd = [sys.executable, "-m", "aerobat_gym.studies.calibration", "--model", "as_built",
+           "--budget", "tiny", "--out", str(out)]  # fmt: skip
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((out / "calibration.json").read_text())
+    assert data["model"] == "as_built"
+    assert data["grid"] == TINY_GRIDS["as_built"].to_dict()
+    assert len(data["points"]) == 2
+    assert {p["point"]["feathering.stiffness_radius"] for p in data["points"]} == {0.04, 0.09}
+    for p in data["points"]:
+        ov = p["overrides"]
+        assert ov["feathering.stiffness_humerus"] == pytest.approx(
+            ov["feathering.stiffness_radius"] / 20
+        )
+    labels = [row["label"] for row in data["sensitivity"]]
+    assert labels == ["calibrated"] + [pert.label for pert in PERTURBATIONS["as_built"]]
+    # the chosen stiffness is one of the two tried, so it sits on the edge and the report says so
+    assert data["on_grid_edge"] == ["feathering.stiffness_radius"]
+    md = (out / "calibration.md").read_text()
+    assert "On the grid's edge: feathering stiffness" in md and "Model: `as_built`" in md
+    assert (out / "calibration.png").stat().st_size > 1000
+    assert all(math.isfinite(p["l_ref_zp_mm"][0]) for p in data["points"])
