@@ -49,7 +49,7 @@ def edge_line(grid: CalibrationGrid, best: PointResult) -> str | None:
     for key in edges:
         vs = grid.axes[key]
         which = "lowest" if math.isclose(best.point[key], min(vs), abs_tol=1e-12) else "highest"
-        parts.append(f"{axis_label(key)} {axis_value(key, best.point[key])} (the {which} tried)")
+        parts.append(f"{point_label({key: best.point[key]})} (the {which} tried)")
     return (
         "On the grid's edge: " + ", ".join(parts) + ". A value beyond it might rank higher; "
         "extend that axis before taking this value as calibrated."

@@ -100,7 +100,7 @@ AXIS_DISPLAY: dict[str, tuple[str, str, float, str]] = {
     "mass.body_length": ("body length", "mm", 1e3, "{:.0f}"),
     "aero.plate_chord": ("chord", "mm", 1e3, "{:.0f}"),
     "feathering.stiffness_radius": ("feathering stiffness", "N m/rad", 1.0, "{:.3g}"),
-    "body_drag.scale": ("body drag", "x", 1.0, "{:.3g}"),
+    "body_drag.scale": ("body drag scale", "", 1.0, "{:.3g}"),
 }
 
 
