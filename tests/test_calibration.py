@@ -219,3 +219,24 @@ def test_as_built_tiny_budget_runs_end_to_end(tmp_path) -> None:
     assert "On the grid's edge: feathering stiffness" in md and "Model: `as_built`" in md
     assert (out / "calibration.png").stat().st_size > 1000
     assert all(math.isfinite(p["l_ref_zp_mm"][0]) for p in data["points"])
+
+
+def test_regrade_command_on_the_saved_calibration_reproduces_its_tables(tmp_path) -> None:
+    """``--regrade`` of the documented paper-model calibration flies the robustness grading and
+    the sensitivity again on ``paper_2021`` and gives both documented tables line for line."""
+    out = tmp_path / "regraded"
+    proc = subprocess.run(
+        [sys.executable, "-m", "aerobat_gym.studies.calibration", "--regrade",
+         str(SAVED / "calibration.json"), "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((out / "calibration.json").read_text())
+    assert data["model"] == "paper_2021"
+    assert data["on_grid_edge"] == ["mass.body_length", "aero.plate_chord"]
+    assert data["regraded_from"]["path"] == str(SAVED / "calibration.json")
+
+    def tables(path: Path) -> list[str]:
+        return [line for line in path.read_text(encoding="utf-8").splitlines() if line[:2] == "| "]
+
+    assert tables(out / "calibration.md") == tables(SAVED / "calibration.md")
