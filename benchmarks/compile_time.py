@@ -264,17 +264,19 @@ def _cache_bytes(cache: Path) -> dict[str, int]:
 
 
 def _differences(sigs: list[str]) -> str:
-    """The argument positions where a dispatcher's signatures differ, e.g. ``arg 0:
-    Literal[int](0) / int64``."""
+    """The argument positions where a dispatcher's signatures differ, as Markdown with each type
+    in a code span (``Literal[int](0)`` reads as a link otherwise), e.g. ``arg 0:
+    `Literal[int](0)` / `int64```."""
     from numba.core import types  # noqa: F401  (the signatures below are numba types)
 
     parts = [_split_args(sg) for sg in sigs]
     if len({len(p) for p in parts}) != 1:
-        return " / ".join(sigs)
+        return " / ".join(f"`{sg}`" for sg in sigs)
     diffs = []
     for i, vals in enumerate(zip(*parts, strict=True)):
         if len(set(vals)) > 1:
-            diffs.append(f"arg {i}: " + " / ".join(v.replace(", aligned=True", "") for v in vals))
+            types_i = (v.replace(", aligned=True", "") for v in vals)
+            diffs.append(f"arg {i}: " + " / ".join(f"`{v}`" for v in types_i))
     return "; ".join(diffs)
 
 

@@ -8,9 +8,11 @@ Usage:
 
 `setup`, `run` and `test` install the project with its train and dev extras; `test --all` (and
 `test` on CI, which runs the slow tests) adds the postgres and zoo extras that the slow tests
-of sweep.py's workers and of rl-zoo3 need. `test` first compiles the numba kernels once into
-the checkout's cache (`benchmarks/compile_time.py --warm`: about 2 minutes of CPU on a fresh
-clone, under a second afterwards), so that the test processes load them instead.
+of sweep.py's workers and of rl-zoo3 need, and the docs extra; on CI `test` also builds the
+docs site (`mkdocs build --strict` into a temporary folder, a few seconds). `test` first
+compiles the numba kernels once into the checkout's cache (`benchmarks/compile_time.py --warm`:
+about 2 minutes of CPU on a fresh clone, under a second afterwards), so that the test processes
+load them instead.
 
 Standard library only, so it runs before anything is installed.
 
@@ -27,6 +29,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,8 +44,9 @@ DEFAULT_TORCH_SPEC = "torch==2.13.0"
 TORCH_CPU_INDEX = "https://download.pytorch.org/whl/cpu"
 PYTEST_NO_TESTS = 5  # pytest's exit code when it collected nothing
 EXTRAS = ("train", "dev")
-# the slow tests also run the multi-worker sweep on PostgreSQL (psycopg) and rl-zoo3
-SLOW_TEST_EXTRAS = (*EXTRAS, "postgres", "zoo")
+# the slow tests also run the multi-worker sweep on PostgreSQL (psycopg) and rl-zoo3; CI also
+# builds the docs site (mkdocs)
+SLOW_TEST_EXTRAS = (*EXTRAS, "postgres", "zoo", "docs")
 
 
 def step(message: str) -> None:
@@ -137,12 +141,21 @@ def run_tests(include_slow: bool, extra: list[str]) -> int:
         step("error: pytest collected no tests; treating that as a failure")
         return 1
     # The static checks run after the tests, so that a type or lint error does not hide what
-    # the tests say; either fails the command (pyproject.toml configures both).
+    # the tests say; any of them fails the command (pyproject.toml configures ruff and mypy,
+    # mkdocs.yml the docs site).
     checks = {
         "ruff check": [PYTHON, "-m", "ruff", "check", "."],
         "ruff format --check": [PYTHON, "-m", "ruff", "format", "--check", "."],
         "mypy": [PYTHON, "-m", "mypy"],
     }
+    if on_ci:
+        # --strict turns every warning (a broken link or anchor, a page left out of the nav)
+        # into a failure; the site goes to a temporary folder, not into the checkout.
+        os.environ.setdefault("NO_MKDOCS_2_WARNING", "1")  # Material's end-of-life banner
+        site = tempfile.mkdtemp(prefix="aerobat-site-")
+        checks["mkdocs build --strict"] = [
+            PYTHON, "-m", "mkdocs", "build", "--strict", "--site-dir", site,
+        ]  # fmt: skip
     failed = [name for name, cmd in checks.items() if call(cmd, check=False) != 0]
     if failed:
         step(f"error: {', '.join(failed)} failed")
