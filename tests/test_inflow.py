@@ -165,3 +165,21 @@ def test_a_state_without_the_inflow_fields_restores_with_them_at_zero():
     assert np.all(sim.get_state()[:, it.CORE_STATE_SIZE :] == 0.0)
     with pytest.raises(ValueError, match="state must be finite with shape"):
         sim.set_state(full[:, :10])
+
+
+def test_held_body_loads_take_the_momentum_theory_inflow_of_their_own_mean_force():
+    """With the inflow on, the held body's wings see the induced velocity that momentum
+    theory gives for the cycle-mean force they then make (a fixed point, to 1e-4 m/s), and it
+    takes lift away."""
+    off = AerobatParams()
+    on = off.replace({"inflow.enabled": True})
+    cyc = wing_cycle(off.linkage.fdc_nominal, off, 36)
+    a = held_body_loads(cyc, params=off)
+    b = held_body_loads(cyc, params=on)
+    np.testing.assert_array_equal(a.inflow_world, 0.0)
+    v = np.zeros(3)
+    it.induced_velocity(b.mean_force_world, 0.0, 0.0, 0.0, on.aero.rho, on.inflow.disk_area,
+                     on.inflow.induced_power_factor, v)  # fmt: skip
+    np.testing.assert_allclose(b.inflow_world, v, atol=2e-4)
+    assert b.inflow_world[2] < -0.5  # a downwash of the order of 1 m/s
+    assert b.lift < 0.9 * a.lift

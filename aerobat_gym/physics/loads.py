@@ -185,15 +185,21 @@ def held_body_loads(
     if p.inflow.enabled:
         air = R.T @ (wind - np.asarray(v_world, dtype=float))
         target = np.zeros(3)
+        relax, last_step = 0.5, math.inf
         for _ in range(INFLOW_ITERATIONS):
             induced_velocity(R.T @ loads[0].mean(axis=0), air[0], air[1], air[2], p.aero.rho,
                              p.inflow.disk_area, p.inflow.induced_power_factor, target)  # fmt: skip
-            new = 0.5 * (inflow + R @ target)  # under-relaxed: the lift falls as v grows
-            done = np.abs(new - inflow).max() < 1e-4
-            inflow = new
-            loads = cycle_loads()
-            if done:
+            # under-relaxed (the force falls as the inflow grows), and more so whenever a step
+            # is not smaller than the last: near the feathering resonance the map oscillates
+            residual = R @ target - inflow
+            size = float(np.abs(residual).max())
+            if size < 1e-4:
                 break
+            if size >= last_step:
+                relax *= 0.5
+            last_step = size
+            inflow = inflow + relax * residual
+            loads = cycle_loads()
         else:
             raise RuntimeError(
                 f"held_body_loads: the inflow did not converge in {INFLOW_ITERATIONS} "
@@ -205,7 +211,7 @@ def held_body_loads(
 
 
 #: Fixed-point iterations of the held body's inflow at most.
-INFLOW_ITERATIONS = 60
+INFLOW_ITERATIONS = 100
 
 
 #: Wingbeats the held body's feathering is integrated before its response is taken as periodic

@@ -41,6 +41,8 @@ _SCALES = {
     "closed_loop_limit_cycle": (0.01, "above"),
     "swing": (25.0, "above"),
     "hover_lift": (0.15, "band"),
+    "not_a_dive": (10.0, "below"),
+    "fdc_off_box": (0.5, "above"),
 }
 _CAP = 3.0
 
@@ -79,6 +81,8 @@ def violation(targets: list[TargetResult]) -> float:
             continue
         if kind == "band":
             excess = (abs(t.value - 1.0) - scale) / scale
+        elif kind == "below":
+            excess = (scale - t.value) / scale
         else:
             excess = (t.value - scale) / scale
         total += min(_CAP, max(excess, 0.0))

@@ -54,6 +54,13 @@ class FlightMetrics:
         crank_phase_spread_deg: spread of the crank angle over the beat samples (0 = same phase).
         final_velocity: (3,) wingbeat-mean body velocity at the end, world, m/s.
         diverged: the simulation diverged.
+        fdc_on_box_fraction: share of the samples of the last HOLD_WINDOW_S with an FDC
+            reference at an end of the box (NaN: references not recorded).
+        forward_speed_body: mean body-frame velocity along body x over the last
+            HOLD_WINDOW_S, m/s (< 0: tail first; NaN: not recorded).
+        flow_angle_deg: angle between the mean air the wings meet over the last HOLD_WINDOW_S
+            (wind minus velocity plus the induced velocity, body frame) and the chord line
+            (body x), deg: near 0 for flight along the body axis (NaN: not recorded).
     """
 
     transient_s: float | None
@@ -69,6 +76,9 @@ class FlightMetrics:
     crank_phase_spread_deg: float
     final_velocity: np.ndarray
     diverged: bool
+    fdc_on_box_fraction: float = math.nan
+    forward_speed_body: float = math.nan
+    flow_angle_deg: float = math.nan
 
     @property
     def flipped_early(self) -> bool:
@@ -110,7 +120,14 @@ class FlightMetrics:
             "sink_rate_m_s": self.sink_rate,
             "forward_speed_m_s": self.forward_speed,
             "diverged": self.diverged,
+            "fdc_on_box_fraction": _finite_or_none(self.fdc_on_box_fraction),
+            "forward_speed_body_m_s": _finite_or_none(self.forward_speed_body),
+            "flow_angle_deg": _finite_or_none(self.flow_angle_deg),
         }
+
+
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
 
 
 def beat_states(flight: Flight, samples_per_beat: int, i: int = 0) -> np.ndarray:
@@ -153,6 +170,17 @@ def flight_metrics(
     spread = float(np.ptp((crank - crank[0] + math.pi) % (2 * math.pi) - math.pi))
     early = t <= FLIP_WINDOW_S
     final_mean = float(mean_pitch[-1])
+    on_box = forward = flow = math.nan
+    if flight.fdc_ref is not None:
+        refs = flight.fdc_ref[window, i]
+        lo, hi = np.asarray(p.fdc_min), np.asarray(p.fdc_max)
+        at_end = np.isclose(refs, lo, rtol=0.0, atol=1e-9) | np.isclose(refs, hi, rtol=0.0,
+                                                                        atol=1e-9)  # fmt: skip
+        on_box = float(np.mean(np.any(at_end, axis=1)))
+    if flight.v_body is not None and flight.air_wings_body is not None:
+        forward = float(np.mean(flight.v_body[window, i, 0]))
+        air = np.mean(flight.air_wings_body[window, i], axis=0)
+        flow = math.degrees(math.atan2(math.hypot(air[1], air[2]), abs(air[0])))
     return FlightMetrics(
         transient_s=transient,
         held=held,
@@ -171,4 +199,7 @@ def flight_metrics(
         crank_phase_spread_deg=math.degrees(spread),
         final_velocity=np.asarray(wingbeat_mean(flight.v_world[:, i], spb)[-1]),
         diverged=diverged,
+        fdc_on_box_fraction=on_box,
+        forward_speed_body=forward,
+        flow_angle_deg=flow,
     )

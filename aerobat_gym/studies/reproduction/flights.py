@@ -33,6 +33,12 @@ class Flight:
         crank: (K, N) crank angle, rad.
         diverged: (N,) bool.
         pitch_ref: (N,) reference, rad (NaN in open loop).
+        fdc_ref: (K, N, 4) left-wing FDC references held at each sample, m (None: not
+            recorded).
+        v_body: (K, N, 3) body velocity in body coordinates (x forward, z up when level),
+            m/s (None: not recorded).
+        air_wings_body: (K, N, 3) the air the wings meet, body coordinates: wind minus body
+            velocity plus the induced velocity, m/s (None: not recorded).
     """
 
     t: np.ndarray
@@ -44,6 +50,9 @@ class Flight:
     crank: np.ndarray
     diverged: np.ndarray
     pitch_ref: np.ndarray
+    fdc_ref: np.ndarray | None = None
+    v_body: np.ndarray | None = None
+    air_wings_body: np.ndarray | None = None
 
     def robots(self, sel: slice | np.ndarray) -> Flight:
         """The flight of the robots ``sel`` (a slice or index array over N) alone."""
@@ -57,6 +66,9 @@ class Flight:
             self.crank[:, sel],
             self.diverged[sel],
             self.pitch_ref[sel],
+            None if self.fdc_ref is None else self.fdc_ref[:, sel],
+            None if self.v_body is None else self.v_body[:, sel],
+            None if self.air_wings_body is None else self.air_wings_body[:, sel],
         )
 
     def robot(self, i: int) -> Flight:
@@ -119,28 +131,39 @@ def fly(
         "angular_momentum": np.full((k_total, n, 3), np.nan),
         "fdc": np.empty((k_total, n, 4)),
         "crank": np.empty((k_total, n)),
+        "fdc_ref": np.empty((k_total, n, 4)),
+        "v_body": np.empty((k_total, n, 3)),
+        "air_wings_body": np.empty((k_total, n, 3)),
     }
+    wind = np.asarray(p.world.wind_world, dtype=float)
 
-    def record(k: int) -> None:
+    def record(k: int, refs) -> None:
         rec["pitch"][k] = sim.pitch()
         rec["v_world"][k] = sim.body_velocity()
         rec["omega_body"][k] = sim.omega_body()
         rec["fdc"][k] = sim.fdc_lengths()[:, :4]
         rec["crank"][k] = sim.crank_angle()
+        rec["fdc_ref"][k] = np.broadcast_to(refs, (n, 4))
+        R = sim.rotation()
+        v = rec["v_world"][k]
+        rec["v_body"][k] = np.einsum("nji,nj->ni", R, v)
+        rec["air_wings_body"][k] = (
+            np.einsum("nji,nj->ni", R, wind - v) + sim.named.state.inflow_velocity
+        )
         if record_momentum:
             rec["angular_momentum"][k] = sim.angular_momentum()
 
     sim.reset(fdc_lengths=zp)
-    record(0)
-    k = 0
     refs = zp
+    record(0, refs)
+    k = 0
     for _ in range(n_ticks):
         if not open_loop:
             refs = pitch_law(sim.pitch(), ref, zp, kc, sim.fdc_min, sim.fdc_max)
         for _ in range(per_tick):
             sim.step(refs, sample_dt)
             k += 1
-            record(k)
+            record(k, refs)
     rec["pitch"] = np.unwrap(rec["pitch"], axis=0)
     t = np.arange(k_total) * sample_dt
     return Flight(t=t, diverged=sim.diverged(), pitch_ref=np.array(ref), **rec)

@@ -125,7 +125,8 @@ def run_reproduction(
     tick("flights")
     om, cm = flight_metrics(ol, p), flight_metrics(cl, p)
     lift = hover_lift_ratio(zp, p)
-    targets = evaluate_targets(om, cm, lift, math.degrees(ref))
+    # the as-built model is judged on its flight too (targets.py); the paper's keeps its six
+    targets = evaluate_targets(om, cm, lift, math.degrees(ref), extended=p.feathering.enabled)
     tick("targets")
     fq = None
     if b.floquet and not cm.diverged:
