@@ -620,6 +620,75 @@ def test_wing_geometry_matches_the_planform() -> None:
     r.close()
 
 
+def _feathered_pose():
+    """A pose of the as-built robot (feathering on) a few steps into a flight, its plates
+    turned by their own feathering angles."""
+    from aerobat_gym.params import AerobatParams
+
+    env = AerobatEnv(params=AerobatParams.as_built())
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    pose = env._batch.pose(0)
+    assert np.all(np.abs(pose["feather_angles"]) > 0.02)  # every plate is turned
+    return pose, env._batch.params
+
+
+def test_feathered_plates_lie_where_the_aerodynamics_puts_their_elements() -> None:
+    """Each drawn plate is the plane of its aerodynamic elements (no flow: the points of action
+    are the element centres), turned about the bone by its own angle; the rigid plates are
+    not that plane."""
+    from aerobat_gym.envs.rendering import wing_geometry
+    from aerobat_gym.physics.aero import ELEMENT_TABLE, element_table, evaluate_aero
+
+    pose, params = _feathered_pose()
+    fa = pose["feather_angles"]
+    fdc = pose["fdc"]
+    aero = evaluate_aero(pose["wing_angles"], fdc_l3c=fdc[[1, 5]], params=params, feather_angles=fa)
+    segment = element_table(params.aero)[:, ELEMENT_TABLE.at.segment]
+    _, feathered = wing_geometry(params, pose["crank"], fdc, pose["wing_angles"], fa)
+    _, rigid = wing_geometry(params, pose["crank"], fdc, pose["wing_angles"])
+    for k in range(4):
+        points = aero.element_points_body[k // 2][segment == k % 2]
+
+        def off_plane(poly: np.ndarray, points: np.ndarray = points) -> float:
+            normal = np.cross(poly[1] - poly[0], poly[-1] - poly[0])
+            normal /= np.linalg.norm(normal)
+            return float(np.max(np.abs((points - poly[0]) @ normal)))
+
+        assert off_plane(feathered[k]) < 1e-9, k
+        assert off_plane(rigid[k]) > 1e-3, k  # millimetres off: the turn is visible
+
+
+def test_frame_of_feathered_plates_differs_exactly_where_the_plates_are() -> None:
+    from PIL import Image, ImageDraw, ImageFilter
+
+    from aerobat_gym.envs.rendering import AerobatRenderer
+
+    pose, params = _feathered_pose()
+    rigid_pose = {**pose, "feather_angles": np.zeros(4)}
+    bare_pose = {k: v for k, v in pose.items() if k != "feather_angles"}
+    r = AerobatRenderer(params)
+    feathered, rigid, bare = r.draw(pose), r.draw(rigid_pose), r.draw(bare_pose)
+    np.testing.assert_array_equal(rigid, bare)  # zero angles: the rigid plates' frame
+    changed = np.any(feathered != rigid, axis=-1)
+    # where the plates are: both poses' membrane polygons, drawn as the renderer draws them
+    plates = Image.new("L", (r.width, r.height), 0)
+    draw = ImageDraw.Draw(plates)
+    R = np.asarray(pose["R"])
+    for fa in (pose["feather_angles"], None):
+        _, membranes = r.wing_geometry(pose["crank"], pose["fdc"], pose["wing_angles"], fa)
+        for poly in membranes:
+            px, _ = r._project(poly @ R.T)
+            draw.polygon([tuple(p) for p in px.tolist()], fill=255, outline=255, width=1)
+    # a turned plate's depth can move a link or body line (line width r._lw) over or under
+    # it: those pixels lie within a line width of the plate's edge
+    where = np.asarray(plates.filter(ImageFilter.MaxFilter(2 * r._lw + 1))) > 0
+    assert changed.sum() > 200  # the turned plates show
+    assert not np.any(changed & ~where), "pixels changed off the plates"
+    r.close()
+
+
 def test_record_video() -> None:
     pytest.importorskip("moviepy")
     import tempfile

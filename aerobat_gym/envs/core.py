@@ -505,6 +505,7 @@ class AerobatBatch:
             "crank": float(s.crank_angle()[i]),
             "fdc": s.fdc_lengths()[i],
             "wing_angles": s.wing_angles()[i],
+            "feather_angles": s.named.state.feather_angles[i].copy(),
             "time": float(self.steps[i] * self.control_dt),
             "pitch": float(s.pitch()[i]),
             "pitch_ref": float(self._ts[i, K.TS.pitch_ref]),

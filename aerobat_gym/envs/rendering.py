@@ -9,8 +9,9 @@ What a frame shows (a camera that follows the CoM, world axes, z up, seen from a
   at the current crank angle and that wing's FDC lengths, mirrored into the body frame with
   :func:`~aerobat_gym.physics.linkage.mirror_to_body` (left wing blue, right wing green).
 * Membranes: the proximal and distal planforms of :class:`~aerobat_gym.params.AeroParams` laid
-  along the *massed* humerus and radius (``Simulator.wing_angles``), the same geometry the
-  aerodynamics uses.
+  along the *massed* humerus and radius (``Simulator.wing_angles``), each plate turned about
+  its bone by its feathering angle (``sim.named.state.feather_angles``, docs/feathering.md):
+  the same geometry the aerodynamics uses.
 * Motion: a floor of world-fixed :data:`FLOOR_TILE` checker tiles :data:`FLOOR_DEPTH` below
   the CoM (it scrolls with the horizontal speed; the model has no ground, so the floor goes
   down with the robot), the CoM's shadow on it, and the CoM trail of the last
@@ -152,6 +153,75 @@ class _Glyphs:
             image.paste(color, (int(xy[0]), int(xy[1])), Image.fromarray(line))
 
 
+def wing_geometry(
+    params: AerobatParams,
+    crank: float,
+    fdc: np.ndarray,
+    wing_angles: np.ndarray,
+    feather_angles: np.ndarray | None = None,
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Body-frame linkage polylines and membrane polygons of both wings.
+
+    Each plate turns about its bone by its feathering angle theta as the element loop of
+    :mod:`aerobat_gym.physics.aero` places its points (docs/feathering.md): a point d along the
+    unfeathered chord (body x) sits d along e_c = cos(theta) e_x - side sin(theta) n instead,
+    n = e_x x e_s the unfeathered plate normal and e_s the bone's outward direction.
+
+    Args:
+        params: model parameters (linkage, planform, wing line).
+        crank: theta1, rad.
+        fdc: (8,) FDC lengths, left wing then right, m.
+        wing_angles: (4,) massed th_hL, th_rL, th_hR, th_rR, rad.
+        feather_angles: (4,) feathering angles of the plates (humerus left, radius left,
+            humerus right, radius right), rad, > 0 trailing edge up; None for rigid plates.
+
+    Returns:
+        (links, membranes): links a list of two (M, 3) NaN-separated polylines (left,
+        right); membranes a list of four (K, 3) polygons (left proximal, left distal, right
+        proximal, right distal), body coordinates, m.
+    """
+    p = params
+    lp, ap = p.linkage, p.aero
+    feather = np.zeros(4) if feather_angles is None else np.asarray(feather_angles, dtype=float)
+    if feather.shape != (4,):
+        raise ValueError(f"feather_angles must have shape (4,), got {feather.shape}")
+    links, membranes = [], []
+    s3, c3 = math.sin(lp.alpha3), math.cos(lp.alpha3)
+    p5 = np.array(lp.P5)
+    x_plane = p.ks_plane_x
+    (prox_y, prox_f, prox_r), (dist_y, dist_f, dist_r) = planform_segments(ap)
+    for w, side in ((0, 1), (1, -1)):
+        lens = np.asarray(fdc[4 * w : 4 * w + 4], dtype=float)
+        sol = solve_linkage(float(crank), lens, p)
+        pts = []
+        for chain in _LINK_INDEX:
+            pts.append(sol.joints_ks[list(chain)])
+            pts.append(np.full((1, 2), np.nan))
+        links.append(mirror_to_body(np.concatenate(pts), x_plane, side))
+        th_h, th_r = float(wing_angles[2 * w]), float(wing_angles[2 * w + 1])
+        l3c = lens[1]
+        root = p5 + _rot2(th_h, np.array([l3c * s3, l3c * c3]))
+        elbow = p5 + _rot2(th_h, np.array([lp.L3a + l3c * s3, l3c * c3]))
+        for start, th, ys, xf, xr, fa in (
+            (root, th_h, prox_y, prox_f, prox_r, feather[2 * w]),
+            (elbow, th_r, dist_y, dist_f, dist_r, feather[2 * w + 1]),
+        ):
+            e = np.array([math.cos(th), math.sin(th)])
+            span = start[None, :] + np.asarray(ys)[:, None] * e[None, :]
+            ks = np.concatenate([span, span[::-1]])
+            body = mirror_to_body(ks, x_plane, side)
+            d = np.concatenate([np.asarray(xf), np.asarray(xr)[::-1]])  # chord positions, m
+            if fa == 0.0:  # the rigid plate exactly: its chord is body x
+                body[:, 0] += d
+            else:
+                # e_s = (0, side e1, e2), n = (0, -e2, side e1): e_c = (cf, sf e2, -sf side e1)
+                # with cf = cos theta, sf = side sin theta
+                cf, sf = math.cos(fa), side * math.sin(fa)
+                body += d[:, None] * np.array([cf, sf * e[1], -sf * side * e[0]])[None, :]
+            membranes.append(body)
+    return links, membranes
+
+
 class AerobatRenderer:
     """Draws robot poses as RGB frames (or into a window).
 
@@ -213,49 +283,16 @@ class AerobatRenderer:
             plt.ion()
 
     # geometry in the body frame
-    def wing_geometry(self, crank: float, fdc: np.ndarray, wing_angles: np.ndarray):
-        """Body-frame linkage polylines and membrane polygons of both wings.
-
-        Args:
-            crank: theta1, rad.
-            fdc: (8,) FDC lengths, left wing then right, m.
-            wing_angles: (4,) massed th_hL, th_rL, th_hR, th_rR, rad.
-
-        Returns:
-            (links, membranes): links a list of two (M, 3) NaN-separated polylines (left,
-            right); membranes a list of four (K, 3) polygons (left proximal, left distal, right
-            proximal, right distal), body coordinates, m.
-        """
-        p = self.params
-        lp, ap = p.linkage, p.aero
-        links, membranes = [], []
-        s3, c3 = math.sin(lp.alpha3), math.cos(lp.alpha3)
-        p5 = np.array(lp.P5)
-        x_plane = p.ks_plane_x
-        (prox_y, prox_f, prox_r), (dist_y, dist_f, dist_r) = planform_segments(ap)
-        for w, side in ((0, 1), (1, -1)):
-            lens = np.asarray(fdc[4 * w : 4 * w + 4], dtype=float)
-            sol = solve_linkage(float(crank), lens, p)
-            pts = []
-            for chain in _LINK_INDEX:
-                pts.append(sol.joints_ks[list(chain)])
-                pts.append(np.full((1, 2), np.nan))
-            links.append(mirror_to_body(np.concatenate(pts), x_plane, side))
-            th_h, th_r = float(wing_angles[2 * w]), float(wing_angles[2 * w + 1])
-            l3c = lens[1]
-            root = p5 + _rot2(th_h, np.array([l3c * s3, l3c * c3]))
-            elbow = p5 + _rot2(th_h, np.array([lp.L3a + l3c * s3, l3c * c3]))
-            for start, th, ys, xf, xr in (
-                (root, th_h, prox_y, prox_f, prox_r),
-                (elbow, th_r, dist_y, dist_f, dist_r),
-            ):
-                e = np.array([math.cos(th), math.sin(th)])
-                span = start[None, :] + np.asarray(ys)[:, None] * e[None, :]
-                ks = np.concatenate([span, span[::-1]])
-                body = mirror_to_body(ks, x_plane, side)
-                body[:, 0] += np.concatenate([np.asarray(xf), np.asarray(xr)[::-1]])
-                membranes.append(body)
-        return links, membranes
+    def wing_geometry(
+        self,
+        crank: float,
+        fdc: np.ndarray,
+        wing_angles: np.ndarray,
+        feather_angles: np.ndarray | None = None,
+    ):
+        """Body-frame linkage polylines and membrane polygons of both wings
+        (:func:`wing_geometry` with this renderer's parameters)."""
+        return wing_geometry(self.params, crank, fdc, wing_angles, feather_angles)
 
     # projection
     def _project(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -290,7 +327,8 @@ class AerobatRenderer:
         Args:
             pose: the robot's pose (``R`` (3, 3) body to world, ``position`` and ``velocity``
                 (3,) world m and m/s, ``crank`` rad, ``fdc`` (8,) m, ``wing_angles`` (4,) rad,
-                ``time`` s, ``pitch``, ``pitch_ref``, ``roll`` rad, ``wind`` (3,) world m/s).
+                ``feather_angles`` (4,) rad (optional: rigid plates without it), ``time`` s,
+                ``pitch``, ``pitch_ref``, ``roll`` rad, ``wind`` (3,) world m/s).
             row: which robot of a batch this is (each keeps its own trail).
 
         Returns:
@@ -355,7 +393,9 @@ class AerobatRenderer:
 
     def _draw_robot(self, pose: dict, R: np.ndarray) -> None:
         """Body, links and membranes, far to near."""
-        links, membranes = self.wing_geometry(pose["crank"], pose["fdc"], pose["wing_angles"])
+        links, membranes = self.wing_geometry(
+            pose["crank"], pose["fdc"], pose["wing_angles"], pose.get("feather_angles")
+        )
         items: list[tuple[float, str, np.ndarray, Any]] = []
         for pts in self._body_lines:
             px, depth = self._project(pts @ R.T)
