@@ -1,0 +1,186 @@
+"""The browser viewer (aerobat_gym.viewer): recorded flights, its meshes, and the page itself
+drawn by a real headless Chromium (slow; skipped without viser or chromium)."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import aerobat_gym  # noqa: F401  (registers the tasks)
+from aerobat_gym.params import AerobatParams
+from aerobat_gym.viewer.flight import POSE_SHAPES, Flight, record_flight
+from aerobat_gym.viewer.scene import MEMBRANE, _quaternion, link_segments, membrane_mesh
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _as_built_flight() -> Flight:
+    from agents.baseline import BaselinePolicy
+
+    env = gym.make("Aerobat/PitchHold-v1", params=AerobatParams.as_built())
+    flight = record_flight(env, BaselinePolicy.for_env(env), 1000, "eq. (8)", "as_built")
+    env.close()
+    return flight
+
+
+def test_a_recorded_flight_is_the_episode_and_survives_a_round_trip(tmp_path) -> None:
+    from agents.baseline import BaselinePolicy
+
+    env = gym.make("Aerobat/PitchHold-v1", params=AerobatParams.as_built())
+    flight = record_flight(env, BaselinePolicy.for_env(env), 1000, "eq. (8)", "as_built")
+    # the same episode flown again, step by step: the recorded poses are its states
+    obs, _ = env.reset(seed=1000)
+    policy = BaselinePolicy.for_env(env)
+    for k in range(1, len(flight)):
+        obs, *_ = env.step(policy.predict(obs)[0])
+        if k == len(flight) // 2:
+            pose = env.unwrapped._batch.pose(0)
+            for name in POSE_SHAPES:
+                np.testing.assert_array_equal(flight.pose(k)[name], pose[name], err_msg=name)
+    env.close()
+    assert np.any(flight.feather_angles != 0.0)  # the as-built plates feather
+    np.testing.assert_allclose(np.diff(flight.time), 1.0 / flight.control_hz)
+    back = Flight.load(flight.save(tmp_path / "flight.npz"))
+    assert (back.env_id, back.preset, back.seed, back.ended) == (
+        "Aerobat/PitchHold-v1", "as_built", 1000, flight.ended,
+    )  # fmt: skip
+    for name in POSE_SHAPES:
+        np.testing.assert_array_equal(getattr(back, name), getattr(flight, name))
+    with pytest.raises(IndexError, match=r"step 99999 out of range; valid: 0 to \d+"):
+        flight.pose(99999)
+
+
+def test_a_file_that_is_not_a_flight_is_refused(tmp_path) -> None:
+    np.savez(tmp_path / "x.npz", time=np.zeros(3))
+    with pytest.raises(ValueError, match="not a recorded flight: it lacks"):
+        Flight.load(tmp_path / "x.npz")
+
+
+def test_meshes_cover_the_plates_and_links() -> None:
+    from aerobat_gym.envs.rendering import wing_geometry
+
+    flight = _as_built_flight()
+    k = len(flight) - 1
+    pose = flight.pose(k)
+    args = (pose["crank"], pose["fdc"], pose["wing_angles"], pose["feather_angles"])
+    links, membranes = wing_geometry(flight.params, *args)
+    verts, faces = membrane_mesh(membranes)
+    tri = verts[faces].astype(float)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    # each plate is planar: its polygon's area (the vector area) is its triangles' sum
+    plates = sum(
+        0.5 * np.linalg.norm(np.sum(np.cross(p, np.roll(p, -1, axis=0)), axis=0)) for p in membranes
+    )
+    assert area.sum() == pytest.approx(plates, rel=1e-5) and plates > 0.01  # m^2
+    segs, colors = link_segments(links)
+    assert segs.shape[1:] == (2, 3) and colors.shape == segs.shape and np.isfinite(segs).all()
+    # every link segment is one of the polylines' consecutive joint pairs
+    n_pairs = sum(int((~np.isnan(p[:-1, 1]) & ~np.isnan(p[1:, 1])).sum()) for p in links)
+    assert len(segs) == n_pairs
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.3, 1.5, 3.0, -2.0])
+def test_quaternion_reproduces_the_rotation(angle: float) -> None:
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    w, x, y, z = _quaternion(R)
+    back = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])  # fmt: skip
+    np.testing.assert_allclose(back, R, atol=1e-12)
+
+
+def test_the_cli_refuses_bad_arguments_by_name(tmp_path) -> None:
+    from aerobat_gym.viewer.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--port", "70000"])
+    with pytest.raises(SystemExit, match="--policy 'nowhere' is invalid"):
+        main(["--policy", "nowhere", "--no-serve"])
+    flight = _as_built_flight()
+    path = flight.save(tmp_path / "f.npz")
+    assert main(["--flight", str(path), "--start", "99", "--no-serve"]) == 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+MEMBRANE_RATIOS = (MEMBRANE[1] / MEMBRANE[0], MEMBRANE[2] / MEMBRANE[0])
+
+
+def membrane_pixels(image: np.ndarray) -> int:
+    """Pixels of the membranes' colour under any shading: its G/R and B/R ratios within 0.08
+    (the panel's orange, the trail's red and the grid's greys are far from them)."""
+    rgb = image[..., :3].astype(float)
+    r = np.maximum(rgb[..., 0], 1.0)
+    g_r, b_r = rgb[..., 1] / r, rgb[..., 2] / r
+    return int(
+        (
+            (rgb[..., 0] > 60)
+            & (np.abs(g_r - MEMBRANE_RATIOS[0]) < 0.08)
+            & (np.abs(b_r - MEMBRANE_RATIOS[1]) < 0.08)
+        ).sum()
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("viser") is None, reason="viser is not installed "
+                    "(pip install 'aerobat_gym[viewer]')")  # fmt: skip
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install chromium)")
+def test_the_page_draws_the_robot_in_headless_chromium(tmp_path) -> None:
+    from PIL import Image
+
+    flight = _as_built_flight()
+    path = flight.save(tmp_path / "flight.npz")
+    start = flight.time[-1] - flight.time[0]  # its last step: the plates feathered
+    port = _free_port()
+    server = subprocess.Popen(
+        [sys.executable, "-m", "aerobat_gym.viewer", "--flight", str(path), "--port", str(port),
+         "--paused", "--start", f"{start:.4f}"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        assert server.stdout is not None
+        lines = []
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            line = server.stdout.readline()
+            lines.append(line)
+            if "viewer at http://" in line or not line:
+                break
+        assert any("viewer at http://" in li for li in lines), "".join(lines)
+        shot = tmp_path / "shot.png"
+        subprocess.run(
+            [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
+             "--enable-unsafe-swiftshader", "--window-size=1000,700",
+             "--virtual-time-budget=15000", f"--screenshot={shot}", f"http://127.0.0.1:{port}/"],
+            check=True, capture_output=True, timeout=180,
+            env={**os.environ, "HOME": str(tmp_path)},
+        )  # fmt: skip
+        image = np.asarray(Image.open(shot).convert("RGB"))
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    if os.environ.get("AEROBAT_VIEWER_SHOT"):  # keep the screenshot (docs/figures/viewer.png)
+        shutil.copy(shot, os.environ["AEROBAT_VIEWER_SHOT"])
+    assert image.shape == (700, 1000, 3)
+    assert image.std() > 20  # not a blank page: a scene and a panel
+    # the robot is drawn: its membranes' colour covers part of the canvas
+    assert membrane_pixels(image) > 300
