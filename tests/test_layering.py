@@ -99,13 +99,18 @@ def test_envs_load_no_learning_library() -> None:
 LEARNING = ("gymnasium", "stable_baselines3", "torch")
 FORBIDDEN_IMPORTS = {
     "params.py": (*LEARNING, "aerobat_gym.physics", "aerobat_gym.control", "aerobat_gym.envs",
-                  "aerobat_gym.studies", "agents"),
-    "layout.py": (*LEARNING, "aerobat_gym.physics", "aerobat_gym.envs", "agents"),
+                  "aerobat_gym.studies", "aerobat_gym.viewer", "agents"),
+    "layout.py": (*LEARNING, "aerobat_gym.physics", "aerobat_gym.envs", "aerobat_gym.viewer",
+                  "agents"),
     "physics": (*LEARNING, "aerobat_gym.control", "aerobat_gym.envs", "aerobat_gym.studies",
+                "aerobat_gym.viewer", "agents"),
+    "control": (*LEARNING, "aerobat_gym.envs", "aerobat_gym.studies", "aerobat_gym.viewer",
                 "agents"),
-    "control": (*LEARNING, "aerobat_gym.envs", "aerobat_gym.studies", "agents"),
-    "metrics.py": (*LEARNING, "aerobat_gym.envs", "aerobat_gym.studies", "agents"),
-    "envs": ("stable_baselines3", "torch", "aerobat_gym.studies", "agents"),
+    "metrics.py": (*LEARNING, "aerobat_gym.envs", "aerobat_gym.studies", "aerobat_gym.viewer",
+                   "agents"),
+    "envs": ("stable_baselines3", "torch", "aerobat_gym.studies", "aerobat_gym.viewer", "agents"),
+    # the viewer sits on the envs and may use agents (which load SB3 and torch themselves)
+    "viewer": ("stable_baselines3", "torch", "aerobat_gym.studies"),
 }  # fmt: skip
 AGENTS_FORBIDDEN = ("aerobat_gym.studies",)
 

@@ -3,6 +3,7 @@ drawn by a real headless Chromium (slow; skipped without viser or chromium)."""
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import os
 import shutil
@@ -184,3 +185,14 @@ def test_the_page_draws_the_robot_in_headless_chromium(tmp_path) -> None:
     assert image.std() > 20  # not a blank page: a scene and a panel
     # the robot is drawn: its membranes' colour covers part of the canvas
     assert membrane_pixels(image) > 300
+
+
+def test_aerobat_view_is_the_module_main_and_the_viewer_extra_has_viser() -> None:
+    import tomllib
+
+    from aerobat_gym.viewer import cli
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    module, func = project["scripts"]["aerobat-view"].split(":")
+    assert importlib.import_module(module) is cli and getattr(cli, func) is cli.main
+    assert any(r.startswith("viser") for r in project["optional-dependencies"]["viewer"])

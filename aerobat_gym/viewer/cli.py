@@ -104,10 +104,10 @@ def _policy(env, spec: str, env_id: str, trust_pickle: bool):
             raise SystemExit(
                 f"--policy {spec!r} is invalid; valid: 'baseline', 'shipped' or a run folder"
             )
-    pol = RunPolicy(run, trust_pickle=trust_pickle)
-    if pol.config["env_id"] != env_id:
-        raise SystemExit(f"{run} was trained on {pol.config['env_id']}, not {env_id}")
-    return pol, f"PPO {run}"
+    trained = RunPolicy(run, trust_pickle=trust_pickle)
+    if trained.config["env_id"] != env_id:
+        raise SystemExit(f"{run} was trained on {trained.config['env_id']}, not {env_id}")
+    return trained, f"PPO {run}"
 
 
 def record(args: argparse.Namespace) -> Flight:

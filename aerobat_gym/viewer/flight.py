@@ -103,8 +103,9 @@ class Flight:
         """Write the flight to ``path`` (.npz of plain arrays); returns the path."""
         path = Path(path)
         meta = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in POSE_SHAPES}
-        arrays = {name: getattr(self, name) for name in POSE_SHAPES}
-        np.savez_compressed(path, **arrays, **{k: np.asarray(v) for k, v in meta.items()})
+        arrays: dict[str, Any] = {name: getattr(self, name) for name in POSE_SHAPES}
+        arrays.update({k: np.asarray(v) for k, v in meta.items()})
+        np.savez_compressed(path, **arrays)
         return path
 
     @classmethod
