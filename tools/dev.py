@@ -44,9 +44,10 @@ DEFAULT_TORCH_SPEC = "torch==2.13.0"
 TORCH_CPU_INDEX = "https://download.pytorch.org/whl/cpu"
 PYTEST_NO_TESTS = 5  # pytest's exit code when it collected nothing
 EXTRAS = ("train", "dev")
-# the slow tests also run the multi-worker sweep on PostgreSQL (psycopg) and rl-zoo3; CI also
-# builds the docs site (mkdocs)
-SLOW_TEST_EXTRAS = (*EXTRAS, "postgres", "zoo", "docs")
+# the slow tests also run the multi-worker sweep on PostgreSQL (psycopg), rl-zoo3 and the
+# browser viewer (viser; its test also needs a chromium on PATH, and skips saying so without
+# one); CI also builds the docs site (mkdocs)
+SLOW_TEST_EXTRAS = (*EXTRAS, "postgres", "zoo", "docs", "viewer")
 
 
 def step(message: str) -> None:
