@@ -23,6 +23,34 @@ theme:
 hooks:
   - tools/docs_hooks.py
 
+# The API pages (docs/api/) render the docstrings with mkdocstrings. Griffe reads the sources
+# statically (nothing is imported, so no numba kernel compiles during a build); the docstrings
+# are Google style (Args:/Returns:/Raises:/Attributes:). Naming plugins replaces the default
+# list, so search is named too.
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: google
+            docstring_section_style: table
+            merge_init_into_class: true
+            members_order: source
+            filters: ["!^_"]
+            heading_level: 2
+            show_root_heading: true
+            show_source: false
+            show_signature_annotations: true
+            show_symbol_type_heading: true
+            show_symbol_type_toc: true
+            show_if_no_docstring: false
+            docstring_options:
+              # array arguments carry their shape and unit in the docstring, not a type hint
+              warn_missing_types: false
+
 validation:
   # a page of docs/ that is neither in the nav nor in not_in_nav fails the strict build
   omitted_files: warn
@@ -77,5 +105,12 @@ nav:
   - Engineering:
       - Benchmarks: benchmarks.md
       - Contributing: contributing.md
+  - API:
+      - aerobat_gym.params: api/params.md
+      - aerobat_gym.physics: api/physics.md
+      - aerobat_gym.envs: api/envs.md
+      - aerobat_gym.metrics: api/metrics.md
+      - aerobat_gym.control: api/control.md
+      - agents: api/agents.md
   - Sources:
       - The wing as built, sources: as_built_wing_sources.md

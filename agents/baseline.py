@@ -40,7 +40,8 @@ class BaselinePolicy:
 
     Args:
         obs_names: the env's observation names (``env.unwrapped.obs_names``).
-        fdc_min, fdc_max: (4,) the env's action box in metres (``env.unwrapped.sim``).
+        fdc_min: (4,) the lower corner of the env's action box, m (``env.unwrapped.sim``).
+        fdc_max: (4,) its upper corner, m.
         controller: eq. (8) values (default: the shipped ones, ``AerobatParams.pitch_control``).
         k_roll: roll gain on L5a for per-wing envs, m/rad.
     """

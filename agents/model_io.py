@@ -258,7 +258,8 @@ def load_ppo(
     Args:
         path: the model file.
         hp: the run's hyperparameters (``config.yaml``), which rebuild the pickled entries.
-        observation_space, action_space: the spaces of the run's env.
+        observation_space: the observation space of the run's env.
+        action_space: the action space of the run's env.
         env: the VecEnv to train on (None to only predict).
         device: torch device.
         tensorboard_log: where a resumed run logs (the file's own path is never used).

@@ -1,8 +1,8 @@
 """The docs site: every page of docs/ is reachable, and ``mkdocs build --strict`` passes.
 
 The nav test reads mkdocs.yml with PyYAML alone, so it runs everywhere; the builds need the
-``docs`` extra (mkdocs, mkdocs-material) and skip, saying so, without it. CI installs that
-extra and also runs the strict build from ``tools/dev.py test``.
+``docs`` extra (mkdocs, mkdocs-material, mkdocstrings[python]) and skip, saying so, without it.
+CI installs that extra and also runs the strict build from ``tools/dev.py test``.
 """
 
 from __future__ import annotations
@@ -21,9 +21,25 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 
 _needs_mkdocs = pytest.mark.skipif(
-    importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None,
-    reason="mkdocs or mkdocs-material is not installed (pip install -e .[docs])",
+    any(
+        importlib.util.find_spec(name) is None
+        for name in ("mkdocs", "material", "mkdocstrings", "mkdocstrings_handlers.python")
+    ),
+    reason="mkdocs, mkdocs-material or mkdocstrings[python] is missing (pip install -e .[docs])",
 )
+_needs_markdown = pytest.mark.skipif(
+    importlib.util.find_spec("markdown") is None,
+    reason="Markdown is not installed (pip install -e .[docs])",
+)
+
+
+def _hooks():
+    """tools/docs_hooks.py as a module (tools/ is no package)."""
+    spec = importlib.util.spec_from_file_location("docs_hooks", ROOT / "tools" / "docs_hooks.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def _config() -> dict:
@@ -127,6 +143,30 @@ def test_the_site_builds_strictly_with_every_page(tmp_path):
     start = (site / "index.html").read_text(encoding="utf-8")
     assert "Quick start" in start
     assert (site / "figures" / "env_frame.png").is_file()
+    # the API pages hold the docstrings: a heading per object, its arguments in a table
+    physics = (site / "api" / "physics" / "index.html").read_text(encoding="utf-8")
+    assert 'id="aerobat_gym.physics.simulator.Simulator.reset"' in physics
+    assert "(N,) or scalar pitch, rad (default 0)." in physics  # an Args: entry of reset
+    agents = (site / "api" / "agents" / "index.html").read_text(encoding="utf-8")
+    assert 'id="agents.model_io.load_ppo"' in agents
+    assert 'id="agents.stats.NormStats"' in agents
+    for page in site.joinpath("api").rglob("index.html"):
+        html = page.read_text(encoding="utf-8")
+        assert not re.search(r":(?:class|meth|func|mod|data|attr):<code>", html), page
+
+
+@_needs_markdown
+def test_sphinx_roles_in_docstrings_render_as_their_target():
+    strip = _hooks().strip_sphinx_roles
+    assert strip("see :class:<code>~aerobat_gym.physics.Simulator</code>.") == (
+        "see <code>Simulator</code>."
+    )
+    assert strip(":meth:<code>AerobatParams.replace</code>") == "<code>AerobatParams.replace</code>"
+    assert strip("(:mod:<code>.aero</code>)") == "(<code>.aero</code>)"
+    # plain code and an unknown role are left alone
+    assert strip("<code>:class:</code> and :foo:<code>x</code>") == (
+        "<code>:class:</code> and :foo:<code>x</code>"
+    )
 
 
 @_needs_mkdocs

@@ -6,6 +6,11 @@ hook rewrites each ``<a href>`` whose target lies in the repository, outside ``d
 exists on disk, to ``{repo_url}/blob/main/<path>`` (``tree/`` for a folder). Any other link is
 left to MkDocs: one that resolves to nothing stays a warning, and ``--strict`` fails on it.
 
+The docstrings that the API pages render (mkdocstrings, Google style) name code with Sphinx
+roles (``:class:`~aerobat_gym.physics.Simulator` ``), which Markdown renders as the role's text
+followed by inline code. After a page renders, :func:`strip_sphinx_roles` drops the role and,
+for a ``~`` target, keeps the last dotted name, as Sphinx shows it.
+
 Configured in mkdocs.yml (``hooks:``); imports nothing beyond MkDocs and Markdown, which the
 ``docs`` extra installs.
 """
@@ -13,6 +18,7 @@ Configured in mkdocs.yml (``hooks:``); imports nothing beyond MkDocs and Markdow
 from __future__ import annotations
 
 import posixpath
+import re
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit, urlunsplit
@@ -23,6 +29,21 @@ from markdown.treeprocessors import Treeprocessor
 
 #: The branch the rewritten links point at (the one edit_uri names).
 BRANCH = "main"
+
+#: A Sphinx role as Markdown renders it: ``:class:`` then the target as inline code.
+_SPHINX_ROLE = re.compile(r":(?:attr|class|data|exc|func|meth|mod|obj):<code>(~?)([^<]*)</code>")
+
+
+def strip_sphinx_roles(html: str) -> str:
+    """``html`` with each rendered Sphinx role reduced to its target as inline code
+    (``:class:<code>~a.b.C</code>`` becomes ``<code>C</code>``, ``:mod:<code>.aero</code>``
+    becomes ``<code>.aero</code>``)."""
+
+    def target(match: re.Match[str]) -> str:
+        tilde, name = match.groups()
+        return f"<code>{name.rsplit('.', 1)[-1] if tilde else name}</code>"
+
+    return _SPHINX_ROLE.sub(target, html)
 
 
 class _CodeLinks(Treeprocessor):
@@ -88,3 +109,7 @@ def on_page_markdown(markdown: str, page: Any, **kwargs: Any) -> str:
     # Each page renders right after this event, so the processor resolves its links from here.
     _PROCESSOR.page_dir = Path(page.file.abs_src_path).resolve().parent
     return markdown
+
+
+def on_page_content(html: str, page: Any, **kwargs: Any) -> str:
+    return strip_sphinx_roles(html)

@@ -26,9 +26,12 @@ def pitch_law(pitch, pitch_ref, l_ref_zp, K_c, fdc_min, fdc_max) -> np.ndarray:
     """Eq. (8) for a batch, every robot with its own zero path, gains and reference.
 
     Args:
-        pitch: (N,) unfolded pitch, rad; pitch_ref: (N,) or scalar reference, rad.
-        l_ref_zp, K_c: (N, 4) or (4,) zero-path lengths (m) and gains (m/rad).
-        fdc_min, fdc_max: (4,) saturation box, m.
+        pitch: (N,) unfolded pitch, rad.
+        pitch_ref: (N,) or scalar reference, rad.
+        l_ref_zp: (N, 4) or (4,) zero-path lengths, m.
+        K_c: (N, 4) or (4,) gains, m/rad.
+        fdc_min: (4,) lower corner of the saturation box, m.
+        fdc_max: (4,) its upper corner, m.
 
     Returns:
         (N, 4) FDC references, m.

@@ -250,7 +250,9 @@ class Simulator:
         Args:
             seed: if given, the initial state is randomized (uniform, spreads ``noise``) around
                 the values below, reproducibly.
-            pitch, roll, yaw: (N,) or scalar attitude, rad (default 0).
+            pitch: (N,) or scalar pitch, rad (default 0).
+            roll: (N,) or scalar roll, rad (default 0).
+            yaw: (N,) or scalar yaw, rad (default 0).
             velocity_world: (N, 3) or (3,) body velocity, m/s (default 0).
             omega_body: (N, 3) or (3,) body rates, rad/s (default 0).
             crank_angle: (N,) or scalar theta1, rad (default -pi/2).
@@ -309,8 +311,13 @@ class Simulator:
 
         Args:
             rows: (M,) robot indices.
-            roll, pitch, yaw, crank_angle: (M,) rad; velocity_world, omega_body: (M, 3) m/s,
-                rad/s; fdc_lengths: (M, 4|8) m, inside the box (also the held references).
+            roll: (M,) rad.
+            pitch: (M,) rad.
+            yaw: (M,) rad.
+            crank_angle: (M,) rad.
+            velocity_world: (M, 3) m/s.
+            omega_body: (M, 3) rad/s.
+            fdc_lengths: (M, 4|8) m, inside the box (also the held references).
             momentum_free: as in :meth:`reset`.
 
         Raises:
@@ -585,10 +592,12 @@ class Simulator:
         analysis); None leaves a part as it is.
 
         Args:
-            velocity_world: (3,) body-CoM velocity, m/s; rotation: (3, 3) R_world_body (made
-                orthonormal); omega_body: (3,) rad/s.
-            fdc_lengths, fdc_rates: (8,) per wing (left then right), m and m/s; the lengths
-                must lie in the verified box. The KS follows from the next step on.
+            velocity_world: (3,) body-CoM velocity, m/s.
+            rotation: (3, 3) R_world_body (made orthonormal).
+            omega_body: (3,) rad/s.
+            fdc_lengths: (8,) per wing (left then right), m; they must lie in the verified
+                box. The KS follows from the next step on.
+            fdc_rates: (8,) per wing (left then right), m/s.
         """
         if not 0 <= i < self.num_robots:
             raise ValueError(f"i = {i} is outside [0, {self.num_robots})")
