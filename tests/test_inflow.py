@@ -169,7 +169,7 @@ def test_a_state_without_the_inflow_fields_restores_with_them_at_zero():
 
 def test_held_body_loads_take_the_momentum_theory_inflow_of_their_own_mean_force():
     """With the inflow on, the held body's wings see the induced velocity that momentum
-    theory gives for the cycle-mean force they then make (a fixed point, to 1e-4 m/s), and it
+    theory gives for the cycle-mean force they then make (a fixed point, to 1e-3 m/s), and it
     takes lift away."""
     off = AerobatParams()
     on = off.replace({"inflow.enabled": True})
@@ -180,6 +180,6 @@ def test_held_body_loads_take_the_momentum_theory_inflow_of_their_own_mean_force
     v = np.zeros(3)
     it.induced_velocity(b.mean_force_world, 0.0, 0.0, 0.0, on.aero.rho, on.inflow.disk_area,
                      on.inflow.induced_power_factor, v)  # fmt: skip
-    np.testing.assert_allclose(b.inflow_world, v, atol=2e-4)
+    np.testing.assert_allclose(b.inflow_world, v, atol=2e-3)
     assert b.inflow_world[2] < -0.5  # a downwash of the order of 1 m/s
     assert b.lift < 0.9 * a.lift

@@ -148,7 +148,7 @@ def held_body_loads(
         params: model parameters (must be those the cycle was solved with).
 
     With ``params.inflow`` on, the wings also see the induced velocity of momentum theory
-    for the cycle-mean force (docs/inflow.md), found by fixed-point iteration to 1e-4 m/s.
+    for the cycle-mean force (docs/inflow.md), found by fixed-point iteration to INFLOW_TOL.
     With ``params.feathering`` on, the plates take their periodic feathering response.
     """
     p = params or AerobatParams()
@@ -193,7 +193,7 @@ def held_body_loads(
             # is not smaller than the last: near the feathering resonance the map oscillates
             residual = R @ target - inflow
             size = float(np.abs(residual).max())
-            if size < 1e-4:
+            if size < INFLOW_TOL:
                 break
             if size >= last_step:
                 relax *= 0.5
@@ -212,6 +212,9 @@ def held_body_loads(
 
 #: Fixed-point iterations of the held body's inflow at most.
 INFLOW_ITERATIONS = 100
+#: The held body's inflow is converged when momentum theory moves it by less than this, m/s
+#: (near the feathering resonance the cycle-mean force varies at the 1e-4 m/s level).
+INFLOW_TOL = 1e-3
 
 
 #: Wingbeats the held body's feathering is integrated before its response is taken as periodic
