@@ -184,10 +184,11 @@ class FlightView:
             "/robot/membranes", mv, mf, color=MEMBRANE, opacity=0.85, side="double"
         )
         self._build_gui()
+        # viser's handles declare .value read-only in its type stubs and set it at run time
         self.step = -1
-        self.slider.value = first / flight.control_hz
+        self.slider.value = first / flight.control_hz  # type: ignore[misc]
         self.show(first)
-        self.playing.value = playing
+        self.playing.value = playing  # type: ignore[misc]
 
     # the panel
     def _build_gui(self) -> None:
@@ -293,7 +294,7 @@ class FlightView:
             now = time.monotonic()
             if self.playing.value:
                 t = float(self.slider.value) + (now - last) * float(self.speed.value)
-                self.slider.value = 0.0 if t > end + 1e-9 else min(t, end)
+                self.slider.value = 0.0 if t > end + 1e-9 else min(t, end)  # type: ignore[misc]
             last = now
 
     def stop(self) -> None:

@@ -42,14 +42,15 @@ TINY_GRID = TINY_GRIDS["paper_2021"]
 
 def edge_line(grid: CalibrationGrid, best: PointResult) -> str | None:
     """The report's warning when the chosen point sits on the grid's edge (None when not)."""
-    edges = grid.edges(best.point or {})
+    point = best.point or {}
+    edges = grid.edges(point)
     if not edges:
         return None
     parts = []
     for key in edges:
         vs = grid.axes[key]
-        which = "lowest" if math.isclose(best.point[key], min(vs), abs_tol=1e-12) else "highest"
-        parts.append(f"{point_label({key: best.point[key]})} (the {which} tried)")
+        which = "lowest" if math.isclose(point[key], min(vs), abs_tol=1e-12) else "highest"
+        parts.append(f"{point_label({key: point[key]})} (the {which} tried)")
     return (
         "On the grid's edge: " + ", ".join(parts) + ". A value beyond it might rank higher; "
         "extend that axis before taking this value as calibrated."
@@ -191,11 +192,13 @@ def plot(results: list[PointResult], grid: CalibrationGrid, path: Path) -> Path:
             ax.set_xticks(range(len(xs)), [axis_value(kx, v) for v in xs])
             ax.set_xlabel(axis_label(kx))
             if ky is not None:
-                ax.set_yticks(range(len(ys)), [axis_value(ky, v) for v in ys])
+                ax.set_yticks(range(len(ys)), [axis_value(ky, v) for v in ys if v is not None])
                 ax.set_ylabel(axis_label(ky))
             else:
                 ax.set_yticks([])
-            title = [f"{axis_label(kp)} {axis_value(kp, c)}"] if kp is not None else []
+            title = []
+            if kp is not None and c is not None:
+                title.append(f"{axis_label(kp)} {axis_value(kp, c)}")
             title += [
                 f"{axis_label(key)} {axis_value(key, v)}"
                 for key, v in zip(rest, fixed, strict=True)
