@@ -26,12 +26,17 @@ from aerobat_gym.physics.loads import held_body_loads, wing_cycle
 
 def box_loads(p: AerobatParams, points: int) -> dict[tuple[int, ...], tuple[float, float, float]]:
     """{level index per FDC (0 min, 1 nominal, 2 max): (F_x body, F_z body (N), nose-up moment
-    about the system CoM (N m))} over the 3^4 grid."""
+    about the system CoM (N m))} over the 3^4 grid; a setting whose inflow iteration finds no
+    fixed point (near the feathering resonance) is reported and left out."""
     levels = (np.array(p.fdc_min), np.array(p.linkage.fdc_nominal), np.array(p.fdc_max))
     out = {}
     for idx in itertools.product(range(3), repeat=4):
         lengths = np.array([levels[j][i] for i, j in enumerate(idx)])
-        c = held_body_loads(wing_cycle(lengths, p, points), params=p)
+        try:
+            c = held_body_loads(wing_cycle(lengths, p, points), params=p)
+        except RuntimeError as exc:  # the held body's inflow found no fixed point
+            print(f"setting {idx}: {exc}")
+            continue
         out[idx] = (c.mean_force_world[0], c.mean_force_world[2], c.pitch_moment_nose_up)
     return out
 
@@ -49,6 +54,8 @@ def main() -> None:
     loads = box_loads(p, args.points)
     weight = p.mass.total_mass * p.world.gravity
     fx, fz, m = (np.array([v[i] for v in loads.values()]) for i in range(3))
+    if (1, 1, 1, 1) not in loads:
+        raise SystemExit("the nominal setting has no converged inflow: no hover trim pitch")
     nominal = loads[(1, 1, 1, 1)]
     trim = math.atan2(nominal[0], nominal[1])
 
@@ -74,8 +81,9 @@ def main() -> None:
         for j in (0, 2):
             idx = [1, 1, 1, 1]
             idx[i] = j
-            v = loads[tuple(idx)]
-            cells.append(f"{lift(v) / weight:.2f}, {1e3 * v[2]:+.2f}")
+            v = loads.get(tuple(idx))
+            cells.append("no fixed point" if v is None else
+                         f"{lift(v) / weight:.2f}, {1e3 * v[2]:+.2f}")  # fmt: skip
         print(f"| {name} | {cells[0]} | {cells[1]} |")
     print(f"nominal: {lift(nominal) / weight:.2f}, {1e3 * nominal[2]:+.2f} "
           f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
