@@ -408,7 +408,7 @@ def _row_step(i, sa, actions, active, noise, ts, ti, tc, low, high, obs, reward,
     if on:
         ti[i, TI.steps] += 1
     steps = ti[i, TI.steps]
-    ro.read_state(state[i], g, mp[i], q, True, ws)
+    ro.read_state(state[i], g, mp[i], q, np.bool_(True), ws)
     reason = termination(status[i], q, row, tc)
     reward[i] = reward_terms(q, row, ac, tc, reason, steps * tc[TC.dt], terms[i])
     terminated[i] = reason != RC.none
@@ -424,9 +424,12 @@ def _row_step(i, sa, actions, active, noise, ts, ti, tc, low, high, obs, reward,
     due[i] = events_due(row, steps, tc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rows_step(start, stop, sa, actions, active, noise, ts, ti, tc, low, high, obs, reward,
                terminated, terms, info, codes, due):  # fmt: skip
+    """:func:`_row_step` for the rows start..stop-1 with their own scratch. Inlined into the
+    serial and the parallel kernel: compiled on its own, this loop would re-emit the machine
+    code of the whole step once more (docs/benchmarks.md, "Compile time")."""
     ws = it.make_workspace()
     sc = it.make_stage_scratch()
     last_good = np.empty(it.STATE_SIZE)
@@ -482,6 +485,6 @@ def observe_rows(sa, rows, noisy, noise, ts, ti, tc, low, high, obs, info):
     R = np.empty((3, 3, 3))
     for j in range(rows.shape[0]):
         i = rows[j]
-        ro.read_state(state[i], g, mp[i], q, False, ws)
+        ro.read_state(state[i], g, mp[i], q, np.bool_(False), ws)
         observe(q, ts[i], tc, noisy, noise[j], obs[j], low, high, R)
         state_info(q, ts[i], ti[i, TI.steps], tc, info[j])

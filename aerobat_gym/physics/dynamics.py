@@ -708,8 +708,10 @@ def energetics(p_world, v_world, th, thd, R, omega, ks, lens, lensd, g, mp, out,
     D0 /= mtot
     D1 /= mtot
     D2 /= mtot
+    # the springs' forces are scratch here; the links' block is free after the loop above and
+    # its C-contiguous (2, 2) view keeps spring_forces at the one specialization assemble uses
     Qs = Ib[0, 0:2]
-    Fs = Ib[1:3, 0:2]
+    Fs = links[0, 0:4].reshape(2, 2)
     for w in range(2):
         pot += spring_forces(th[2 * w], th[2 * w + 1], thd[2 * w], thd[2 * w + 1], ks[w],
                              lens[w], lensd[w], g, mp, Qs, Fs)  # fmt: skip

@@ -70,9 +70,11 @@ def cancel_flapping_momentum(th, thd, R, lens, g, mp, out, ws):
     for w in range(2):
         ks[w, 0] = th[2 * w]
         ks[w, 1] = th[2 * w + 1]
+    # inflow, feathering and their moments passed as None, as the step's derivative passes
+    # them: left out, they would compile a third copy of assemble
     assemble(zeros3, th, thd, R, zeros3, ks, lens, zeros24, zeros24, zeros3, g,
              mp_inert, ws[26], M, f, ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20],
-             ws[28])  # fmt: skip
+             ws[28], None, None, None)  # fmt: skip
     Mbb, rhs = ws[17], ws[18]
     for a in range(6):
         ia = a if a < 3 else a + 4

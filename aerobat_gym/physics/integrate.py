@@ -357,6 +357,10 @@ def fdc_propagate(x0, v0, T, kp, kd, vmax):
 def kinematic_inputs(stage, state, ref, kin, lo, hi, crank_out, lens, lensd, lensdd):
     """Crank and FDC values at t (stage 0), t + h/2 (stage 1) or t + h (stage 2).
 
+    Compiled callers pass ``stage`` as ``np.int64(k)``: numba specializes a jitted callee on a
+    literal argument, so the literals 0, 1, 2 would compile three copies (docs/benchmarks.md,
+    "Compile time").
+
     Args:
         ref: (8,) FDC references (inside the box), m; lo, hi: (8,) box, m.
         crank_out: (3,) receives theta1, theta1', theta1''.
@@ -444,7 +448,10 @@ def solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, with_acc):
     """Solve both wings' KS in place (qks (12,) warm start) and fill ks (2, 6) = th5, th6, th5',
     th6', th5'', th6'' per wing (the accelerations only when ``with_acc``). The right wing reuses
     the left solution when their FDC inputs are equal (symmetric mode). Returns False if the
-    linkage failed to close."""
+    linkage failed to close.
+
+    ``with_acc`` is a run-time bool (``kin[KIN.rigid] != 0.0``), not a literal, so that one
+    compiled copy serves both couplings."""
     tol = kin[KIN.newton_tol]
     maxit = int(kin[KIN.newton_max_iter])
     same = True
@@ -643,7 +650,7 @@ def _first_stage_ks(state, ref, kin, lo, hi, g, ws, crank, lens, lensd, lensdd, 
     so the KS of the previous step's last stage is reused (ks_cache[12] == 1 marks it valid; a
     new call's scratch starts invalid, since the references and so the FDC accelerations may
     have changed). Returns False if the linkage failed to close."""
-    kinematic_inputs(0, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    kinematic_inputs(np.int64(0), state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
     if ks_cache[12] == 1.0:
         for w in range(2):
             for j in range(6):
@@ -786,6 +793,9 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
     inflow = kin[KIN.inflow_on] != 0.0
     feather = kin[KIN.feather_on] != 0.0
     mech = inflow or feather
+    # the KS accelerations are needed with rigid coupling only; read from the constants (equal
+    # to ``rigid``), not the literal, so the KS solve compiles once for both couplings
+    with_acc = kin[KIN.rigid] != 0.0
     for i in range(3):
         z0[i] = state[S.inflow_velocity + i]
         fm[i] = state[S.inflow_mean_force + i]
@@ -798,7 +808,7 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
     qks = state[S.ks_angles : S.ks_angles + 12]
     # stage 1 at t
     if not _first_stage_ks(state, ref, kin, lo, hi, g, ws, crank, lens, lensd, lensdd, ks,
-                           ks_cache, rigid):  # fmt: skip
+                           ks_cache, with_acc):  # fmt: skip
         return ST.linkage_failed
     if mech:
         _mech_stage(inflow, feather, 0.0, h, zs, fs, zs[2], fs[2])
@@ -815,8 +825,8 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
         return ST.not_spd
     K1[:] = y0[w0:n]
     # stages 2 and 3 at t + h/2
-    kinematic_inputs(1, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
-    if not solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, rigid):
+    kinematic_inputs(np.int64(1), state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    if not solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, with_acc):
         return ST.linkage_failed
     _stage_state(n, y0, dy1, K1, 0.5, h, R0, yk, theta, Eh, Rk)
     if mech:
@@ -849,8 +859,8 @@ def _rk_step(rigid, deriv, state, ref, wind, kin, lo, hi, g, mp, elements, ws, s
         return ST.not_spd
     dexpinv_right(theta, yk[w0:n], K3)
     # stage 4 at t + h
-    kinematic_inputs(2, state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
-    if not solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, rigid):
+    kinematic_inputs(np.int64(2), state, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    if not solve_ks(crank, lens, lensd, lensdd, qks, ks, kin, g, ws, with_acc):
         return ST.linkage_failed
     _stage_state(n, y0, dy3, K3, 1.0, h, R0, yk, theta, Eh, Rk)
     if mech:
@@ -921,12 +931,15 @@ def make_stage_scratch():
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(st, ref, wind, n_steps, kin, lo, hi, g, mp, elements, ws, sc, last_good):
     """Advance one robot's state (STATE_SIZE,) by n_steps in place, with its step constants
     kin, mass properties mp, references ref (8,) and wind (3,); ws, sc, last_good (STATE_SIZE,)
     are scratch (:func:`make_workspace`, :func:`make_stage_scratch`). Returns the status code:
-    on a failure the robot is left at its last healthy state."""
+    on a failure the robot is left at its last healthy state.
+
+    Inlined into its callers: a thin loop compiled on its own re-emits the machine code of the
+    whole step below it once more (docs/benchmarks.md, "Compile time")."""
     sc[20][12] = np.nan  # the KS cache starts invalid: the references may have changed
     for _ in range(n_steps):
         last_good[:] = st
@@ -939,8 +952,10 @@ def advance(st, ref, wind, n_steps, kin, lo, hi, g, mp, elements, ws, sc, last_g
     return ST.ok
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _run_rows(states, refs, winds, n_steps, kin, lo, hi, g, mp, elements, status, start, stop):
+    """:func:`advance` for the robots start..stop-1 with their own scratch (inlined into the
+    serial and the parallel kernel, as :func:`advance`)."""
     ws = make_workspace()
     sc = make_stage_scratch()
     last_good = np.empty(STATE_SIZE)

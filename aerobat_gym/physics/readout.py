@@ -65,7 +65,10 @@ def state_energetics(st, g, mp, out, ws):
 
 @njit(cache=True)
 def read_state(st, g, mp, q, with_energetics, ws):
-    """Named quantities (Q_SIZE,) of one packed state into q (see the module docstring)."""
+    """Named quantities (Q_SIZE,) of one packed state into q (see the module docstring).
+
+    Compiled callers pass ``with_energetics`` as ``np.bool_(...)``: a literal True or False
+    would compile one copy each."""
     for k in range(9):
         q[Q.R_world_body + k] = st[S.R_world_body + k]
     for k in range(3):
