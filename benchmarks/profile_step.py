@@ -50,14 +50,16 @@ def loop_step(n, st, ref, wind, kin, lo, hi, g, mp, el):
 
 
 def _stage_inputs(st, ref, kin, lo, hi, g, ws, sc):
-    (y0, _, _, _, _, _, R0, _, _, _, _, _, _, _, crank, lens, lensd, lensdd, ks, _, _, _) = sc
+    y0, R0, crank, lens, lensd, lensdd, ks = sc[0], sc[6], sc[14], sc[15], sc[16], sc[17], sc[18]
     for i in range(3):
         y0[i] = st[it.S.position + i]
         y0[3 + i] = st[it.S.velocity + i]
         y0[6 + i] = st[it.S.omega_body + i]
         for j in range(3):
             R0[i, j] = st[it.S.R_world_body + 3 * i + j]
-    it.kinematic_inputs(0, st, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+    # the stage and with_acc as run-time values, as the step passes them (a literal would
+    # compile and time a copy of its own)
+    it.kinematic_inputs(np.int64(0), st, ref, kin, lo, hi, crank, lens, lensd, lensdd)
     it.solve_ks(
         crank,
         lens,
@@ -68,7 +70,7 @@ def _stage_inputs(st, ref, kin, lo, hi, g, ws, sc):
         kin,
         g,
         ws,
-        True,
+        np.bool_(True),
     )
 
 
@@ -166,8 +168,8 @@ def loop_ks(n, st, ref, wind, kin, lo, hi, g, mp, el):
     q = st[it.S.ks_angles : it.S.ks_angles + 12].copy()
     for _ in range(n):
         q[:] = st[it.S.ks_angles : it.S.ks_angles + 12]
-        it.kinematic_inputs(1, st, ref, kin, lo, hi, crank, lens, lensd, lensdd)
-        it.solve_ks(crank, lens, lensd, lensdd, q, ks, kin, g, ws, True)
+        it.kinematic_inputs(np.int64(1), st, ref, kin, lo, hi, crank, lens, lensd, lensdd)
+        it.solve_ks(crank, lens, lensd, lensdd, q, ks, kin, g, ws, np.bool_(True))
     return ks[0, 0]
 
 

@@ -393,7 +393,7 @@ def events_due(row, steps, tc):
     return gust_over or (steps + 1) * dt >= row[TS.next_ref_time] - 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row_step(i, sa, actions, active, noise, ts, ti, tc, low, high, obs, reward, terminated,
               terms, info, codes, due, ws, sc, last_good, q, ac, R):  # fmt: skip
     """One row of :func:`control_step`: the pipeline of the module docstring."""

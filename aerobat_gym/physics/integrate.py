@@ -905,7 +905,7 @@ def rk_step_spring(state, ref, wind, kin, lo, hi, g, mp, elements, ws, sc):
     return _rk_step(False, derivative, state, ref, wind, kin, lo, hi, g, mp, elements, ws, sc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk_step(state, ref, wind, kin, lo, hi, g, mp, elements, ws, sc):
     """Advance one robot's state (STATE_SIZE,) by one step of kin[KIN.dt] seconds, in place:
     RKMK4 on the massed state of the coupling (``kin[KIN.rigid]``) and R_world_body, the crank
