@@ -37,9 +37,9 @@ from pathlib import Path
 PACKAGE_DIR = Path(__file__).resolve().parent
 
 #: CPU seconds a first run (``gym.make`` + ``reset`` + ``step``, serial) spends compiling with
-#: an empty cache (docs/benchmarks.md, "Compile time"; about 100 s since the as-built
-#: mechanisms, measured on a loaded 2-core machine); the first-run note quotes it.
-FIRST_RUN_COMPILE_SECONDS = 100
+#: an empty cache (docs/benchmarks.md, "Compile time": 66-70 s on a loaded 2-core machine);
+#: the first-run note quotes it.
+FIRST_RUN_COMPILE_SECONDS = 70
 #: Name of the file that marks a cache folder as filled by a finished compilation.
 MARKER = "compiled"
 
