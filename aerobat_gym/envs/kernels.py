@@ -301,9 +301,10 @@ def reward_terms(q, row, ac, tc, reason, t, terms):
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _put(obs, slot, offset, value):
-    """obs[slot + offset] = value for an observed field (slot >= 0)."""
+    """obs[slot + offset] = value for an observed field (slot >= 0). Inlined: its callers pass
+    literal offsets, which would compile one copy per offset."""
     if slot >= 0.0:
         obs[int(slot) + offset] = value
 
