@@ -9,8 +9,9 @@ Usage:
 `setup`, `run` and `test` install the project with its train and dev extras; `test --all` (and
 `test` on CI, which runs the slow tests) adds the postgres and zoo extras that the slow tests
 of sweep.py's workers and of rl-zoo3 need. `test` first compiles the numba kernels once into
-the checkout's cache (`benchmarks/compile_time.py --warm`: about 2 minutes of CPU on a fresh
-clone, under a second afterwards), so that the test processes load them instead.
+the checkout's cache (`benchmarks/compile_time.py --warm`: about 100 s of CPU on a fresh clone,
+under a second afterwards), so that the test processes load them instead; ruff and mypy run
+beside it on the other core, and their output follows the tests'.
 
 Standard library only, so it runs before anything is installed.
 
@@ -27,6 +28,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -126,28 +128,64 @@ def run_tests(include_slow: bool, extra: list[str]) -> int:
     selection = [] if include_slow else ["-m", "not slow"]
     where = "on CI" if on_ci else "locally"
     scope = "all tests" if include_slow else "tests not marked slow"
-    # One process compiles the numba kernels into the cache first, so that the test processes
-    # (and any xdist workers) load them instead of each compiling them (minutes of CPU on a
-    # fresh clone; about a second once the cache is full).
-    step("compiling the numba kernels once (a fresh clone: a few minutes; then cached)")
-    call([PYTHON, "benchmarks/compile_time.py", "--warm"])
-    step(f"running {scope} {where}")
-    code = call([PYTHON, "-m", "pytest", *selection, *extra], check=False)
-    if code == PYTEST_NO_TESTS:
-        step("error: pytest collected no tests; treating that as a failure")
-        return 1
-    # The static checks run after the tests, so that a type or lint error does not hide what
-    # the tests say; either fails the command (pyproject.toml configures both).
+    # The static checks need no compiled kernels, so they start first and run beside the
+    # warm-up, which compiles on one core: a 2-core machine does both at once. Their output
+    # and verdict come after the tests, so that a type or lint error does not hide what the
+    # tests say; either fails the command (pyproject.toml configures both).
     checks = {
         "ruff check": [PYTHON, "-m", "ruff", "check", "."],
         "ruff format --check": [PYTHON, "-m", "ruff", "format", "--check", "."],
         "mypy": [PYTHON, "-m", "mypy"],
     }
-    failed = [name for name, cmd in checks.items() if call(cmd, check=False) != 0]
+    step("starting ruff and mypy beside the compilation (their output follows the tests)")
+    running = {name: Background(cmd) for name, cmd in checks.items()}
+    try:
+        # One process compiles the numba kernels into the cache first, so that the test
+        # processes (and any xdist workers) load them instead of each compiling them (minutes
+        # of CPU on a fresh clone; about a second once the cache is full).
+        step("compiling the numba kernels once (a fresh clone: a few minutes; then cached)")
+        call([PYTHON, "benchmarks/compile_time.py", "--warm"])
+        step(f"running {scope} {where}")
+        code = call([PYTHON, "-m", "pytest", *selection, *extra], check=False)
+        if code == PYTEST_NO_TESTS:
+            step("error: pytest collected no tests; treating that as a failure")
+            return 1
+        failed = [name for name, check in running.items() if check.finish() != 0]
+    finally:
+        for check in running.values():
+            check.stop()
     if failed:
         step(f"error: {', '.join(failed)} failed")
         return code or 1
     return code
+
+
+class Background:
+    """A command started from the repo root with its output kept in a temporary file, shown
+    when :meth:`finish` collects it."""
+
+    def __init__(self, cmd: list[str | os.PathLike[str]]) -> None:
+        self.args = [str(c) for c in cmd]
+        self.out = tempfile.TemporaryFile(mode="w+")
+        self.proc = subprocess.Popen(
+            self.args, cwd=ROOT, stdout=self.out, stderr=subprocess.STDOUT, text=True
+        )
+
+    def finish(self) -> int:
+        """Wait for the command, echo it and its output; its exit code."""
+        code = self.proc.wait()
+        step("$ " + " ".join(self.args))
+        self.out.seek(0)
+        sys.stdout.write(self.out.read())
+        sys.stdout.flush()
+        return code
+
+    def stop(self) -> None:
+        """End the command if it still runs (the tests were cut short) and drop its output."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait()
+        self.out.close()
 
 
 def main(argv: list[str]) -> int:
