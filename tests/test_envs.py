@@ -82,14 +82,17 @@ def test_registration_keeps_version_and_time_limits() -> None:
 # API checkers: no warnings at all
 @pytest.mark.parametrize("env_id", IDS)
 def test_gymnasium_check_env(env_id: str) -> None:
+    import importlib.util
+
     from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
     from aerobat_gym.envs.rendering import display_problem
 
     env = gym.make(env_id)
-    # check_env makes and renders every declared mode; "human" is refused on a machine that
-    # cannot open a window (tested apart), so there only the "rgb_array" mode is checked
-    headless = display_problem() is not None
+    # check_env makes and renders every declared mode; "human" is refused on a machine with
+    # neither viser (the browser viewer) nor a window (tested apart), so there only the
+    # "rgb_array" mode is checked
+    headless = importlib.util.find_spec("viser") is None and display_problem() is not None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=headless)
@@ -498,11 +501,14 @@ def test_rgb_array_frames_have_the_declared_shape() -> None:
 
 
 @pytest.mark.skipif(sys.platform in ("darwin", "win32"), reason="X11/Wayland display variables")
-def test_human_mode_without_a_display_is_refused_at_make(monkeypatch) -> None:
+def test_human_mode_without_viser_or_a_display_is_refused_at_make(monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "viser", None)  # `import viser` fails: not installed
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(
-        RuntimeError, match=r"neither DISPLAY nor WAYLAND_DISPLAY.*rgb_array.*--video"
+        RuntimeError,
+        match=r"viser is not installed \(pip install aerobat_gym\[viewer\].*"
+        r"neither DISPLAY nor WAYLAND_DISPLAY.*rgb_array.*--video",
     ):
         gym.make("Aerobat/PitchHold-v1", render_mode="human")
     env = gym.make("Aerobat/PitchHold-v1", render_mode="rgb_array")  # the way out works
@@ -512,8 +518,10 @@ def test_human_mode_without_a_display_is_refused_at_make(monkeypatch) -> None:
 
 
 def test_human_mode_with_a_non_interactive_backend_is_refused() -> None:
-    """A display variable is not enough: matplotlib's Agg backend opens no window."""
+    """A display variable is not enough: matplotlib's Agg backend opens no window (and
+    without viser there is no browser viewer either)."""
     code = (
+        "import sys; sys.modules['viser'] = None\n"
         "import gymnasium as gym, aerobat_gym\n"
         "try:\n"
         "    gym.make('Aerobat/PitchHold-v1', render_mode='human')\n"

@@ -34,9 +34,9 @@ print(" ".join(m for m in {forbidden!r} if m in sys.modules))
 """
 
 
-def loaded_forbidden(*modules: str) -> list[str]:
-    """Import `modules` in a fresh interpreter; return the forbidden modules it loaded."""
-    code = PROBE.format(forbidden=FORBIDDEN_TOP_LEVEL)
+def loaded_forbidden(*modules: str, forbidden: tuple[str, ...] = FORBIDDEN_TOP_LEVEL) -> list[str]:
+    """Import `modules` in a fresh interpreter; return the `forbidden` modules it loaded."""
+    code = PROBE.format(forbidden=forbidden)
     result = subprocess.run(
         [sys.executable, "-c", code, *modules],
         cwd=ROOT,
@@ -92,6 +92,16 @@ def test_envs_load_no_learning_library() -> None:
     assert set(loaded_forbidden("aerobat_gym.envs")) <= {"gymnasium"}
 
 
+def test_envs_load_no_viewer_library() -> None:
+    """viser (the ``viewer`` extra) loads only when a human-mode env starts its server: the
+    browser scene (envs/browser.py) imports, but does not load it (a check with teeth only
+    where viser is installed)."""
+    loaded = loaded_forbidden(
+        "aerobat_gym.envs", "aerobat_gym.envs.browser", forbidden=("viser", "aerobat_gym.viewer")
+    )
+    assert loaded == []
+
+
 #: What each layer's source must never import (a module or any of its submodules): the arrows
 #: that would point up the house (docs/contributing.md). Physics knows neither the controllers
 #: nor the envs; the envs know no learning library and no study; the agents never reach into a
@@ -108,6 +118,8 @@ FORBIDDEN_IMPORTS = {
                 "agents"),
     "metrics.py": (*LEARNING, "aerobat_gym.envs", "aerobat_gym.studies", "aerobat_gym.viewer",
                    "agents"),
+    # human mode's browser scene is envs/browser.py, which the playback viewer reuses: the
+    # arrow points from the viewer down to the envs, never up
     "envs": ("stable_baselines3", "torch", "aerobat_gym.studies", "aerobat_gym.viewer", "agents"),
     # the viewer sits on the envs and may use agents (which load SB3 and torch themselves)
     "viewer": ("stable_baselines3", "torch", "aerobat_gym.studies"),

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 import aerobat_gym  # noqa: F401  (registers the tasks)
+from aerobat_gym.envs.browser import MEMBRANE, _quaternion, link_segments, membrane_mesh
 from aerobat_gym.params import AerobatParams
 from aerobat_gym.viewer.flight import POSE_SHAPES, Flight, record_flight
-from aerobat_gym.viewer.scene import MEMBRANE, _quaternion, link_segments, membrane_mesh
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -196,3 +196,80 @@ def test_aerobat_view_is_the_module_main_and_the_viewer_extra_has_viser() -> Non
     module, func = project["scripts"]["aerobat-view"].split(":")
     assert importlib.import_module(module) is cli and getattr(cli, func) is cli.main
     assert any(r.startswith("viser") for r in project["optional-dependencies"]["viewer"])
+
+
+# render_mode="human": the same scene, live
+NO_VISER = importlib.util.find_spec("viser") is None
+NEEDS_VISER = pytest.mark.skipif(
+    NO_VISER, reason="viser is not installed (pip install 'aerobat_gym[viewer]')"
+)
+
+
+def _refused(port: int) -> bool:
+    """Nothing listens on the loopback port."""
+    with socket.socket() as s:
+        s.settimeout(2.0)
+        return s.connect_ex(("127.0.0.1", port)) != 0
+
+
+@NEEDS_VISER
+def test_human_mode_serves_the_flight_live_and_close_frees_the_port(capsys, monkeypatch) -> None:
+    import urllib.request
+
+    monkeypatch.delenv("DISPLAY", raising=False)  # a web server: no display needed
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    port = _free_port()
+    env = gym.make("Aerobat/PitchHold-v1", render_mode="human", viewer_port=port)
+    base = env.unwrapped
+    assert base._renderer is None and _refused(port)  # started lazily, not at make
+    env.reset(seed=0)
+    view = base._renderer
+    assert view is not None and view.port == port
+    for _ in range(5):
+        env.step(env.action_space.sample())
+        assert env.render() is None
+    pose = base._batch.pose(0)
+    # the browsers' scene holds the current pose
+    np.testing.assert_allclose(view.scene.robot.position, pose["position"], rtol=1e-6)
+    np.testing.assert_allclose(view.scene.robot.wxyz, _quaternion(pose["R"]), rtol=1e-6)
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30) as page:
+        assert page.status == 200 and b"<html" in page.read().lower()
+    out = capsys.readouterr().out
+    # the URL to open, said once (viser's own banner names it too)
+    assert out.count(f"live at http://127.0.0.1:{port} (open it in a browser)") == 1
+    env.close()
+    assert base._renderer is None and _refused(port)
+    # the port is free again: a new human-mode env (its port from the environment) binds it
+    monkeypatch.setenv("AEROBAT_VIEWER_PORT", str(port))
+    again = gym.make("Aerobat/PitchHold-v1", render_mode="human")
+    again.reset(seed=1)
+    assert again.unwrapped._renderer.port == port
+    again.close()
+    assert _refused(port)
+
+
+def test_human_mode_picks_the_browser_with_viser_else_the_window(monkeypatch) -> None:
+    from aerobat_gym.envs import rendering
+
+    monkeypatch.setitem(sys.modules, "viser", None)  # `import viser` fails: not installed
+    monkeypatch.setattr(rendering, "display_problem", lambda: None)
+    assert rendering.human_backend() == "window"
+    monkeypatch.setattr(rendering, "display_problem", lambda: "no display (a test)")
+    with pytest.raises(RuntimeError, match=r"pip install aerobat_gym\[viewer\].*no display"):
+        rendering.human_backend()
+    if not NO_VISER:
+        monkeypatch.delitem(sys.modules, "viser")
+        assert rendering.human_backend() == "browser"  # with no display too
+
+
+def test_bad_viewer_ports_are_refused_by_name(monkeypatch) -> None:
+    make = gym.make
+    with pytest.raises(ValueError, match=r"viewer_port = 70000 is invalid; valid: 0 to 65535"):
+        make("Aerobat/PitchHold-v1", render_mode="human", viewer_port=70000)
+    with pytest.raises(TypeError, match=r"viewer_port = True is not an integer; valid: 0 to"):
+        make("Aerobat/PitchHold-v1", viewer_port=True)
+    monkeypatch.setenv("AEROBAT_VIEWER_PORT", "http")
+    with pytest.raises(ValueError, match=r"AEROBAT_VIEWER_PORT = 'http' is invalid; valid: 0"):
+        make("Aerobat/PitchHold-v1", render_mode="human")
+    env = make("Aerobat/PitchHold-v1", render_mode="rgb_array")  # read only by human mode
+    env.close()

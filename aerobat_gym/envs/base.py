@@ -21,7 +21,8 @@ from aerobat_gym.envs.tasks import TASKS, configure
 from aerobat_gym.params import AerobatParams
 from aerobat_gym.physics.simulator import NamedArrays
 
-if TYPE_CHECKING:  # matplotlib loads only when a frame is drawn
+if TYPE_CHECKING:  # matplotlib and viser load only when a frame is drawn
+    from aerobat_gym.envs.browser import LiveView
     from aerobat_gym.envs.rendering import AerobatRenderer
 
 #: Largest frame side, pixels.
@@ -187,9 +188,14 @@ class AerobatEnv(gym.Env):
     to ``gym.make`` too.
 
     ## Arguments
-    - ``render_mode``: None, "rgb_array" ((480, 480, 3) uint8 frames) or "human" (a window
-      at real time; refused with the reason, a ``RuntimeError``, where none can open: no
-      ``DISPLAY``/``WAYLAND_DISPLAY``, or a non-interactive matplotlib backend).
+    - ``render_mode``: None, "rgb_array" ((480, 480, 3) uint8 frames) or "human" (the flight
+      at real time: with viser, the ``viewer`` extra, live in a browser, a server on loopback
+      started at the first ``reset`` or ``render`` that prints its URL, no display needed;
+      without viser in a pyplot window; refused with the reason, a ``RuntimeError``, where
+      neither works: no viser and no ``DISPLAY``/``WAYLAND_DISPLAY`` or a non-interactive
+      matplotlib backend).
+    - ``viewer_port``: the human-mode server's port, 0 to 65535 (0: any free port; default
+      the ``AEROBAT_VIEWER_PORT`` environment variable, else 0).
     - ``render_size``: (width, height) of frames, pixels.
     - ``control_hz`` (50): control rate, (0, 1e4] Hz; 1 / control_hz must be a multiple of
       the physics dt (``AerobatParams.dt``: 2.5 ms with the default rigid coupling).
@@ -238,6 +244,7 @@ class AerobatEnv(gym.Env):
         self,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 480),
+        viewer_port: int | None = None,
         **task_kwargs: Any,
     ) -> None:
         task, params = self.build_task(**task_kwargs)
@@ -246,12 +253,21 @@ class AerobatEnv(gym.Env):
                 f"render_mode = {render_mode!r}; valid: {self.metadata['render_modes']} or None"
             )
         self.render_size = _render_size(render_size)
-        if render_mode == "human":  # refuse now rather than draw nothing at every step
-            from aerobat_gym.envs.rendering import display_problem, human_mode_error
+        # "browser", "window" or None (not human mode): decided, and refused, now rather than
+        # draw nothing at every step
+        self._human: str | None = None
+        self._viewer_port = 0
+        if viewer_port is not None or render_mode == "human":
+            from aerobat_gym.envs.browser import check_port, default_port
 
-            reason = display_problem()
-            if reason is not None:
-                raise RuntimeError(human_mode_error(reason))
+            if viewer_port is not None:
+                self._viewer_port = check_port(viewer_port)
+            elif render_mode == "human":
+                self._viewer_port = default_port()
+        if render_mode == "human":
+            from aerobat_gym.envs.rendering import human_backend
+
+            self._human = human_backend()
         self.task = task
         self._batch = AerobatBatch(task, num_robots=1, params=params, parallel=False)
         b = self._batch
@@ -259,7 +275,7 @@ class AerobatEnv(gym.Env):
         self.observation_space = spaces.Box(b.obs_low, b.obs_high, dtype=np.float32)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": task.control_hz}
-        self._renderer: AerobatRenderer | None = None
+        self._renderer: AerobatRenderer | LiveView | None = None
         self._needs_reset = True
         self._active = np.ones(1, dtype=np.bool_)
 
@@ -332,13 +348,21 @@ class AerobatEnv(gym.Env):
                 'render_mode="rgb_array" or "human"'
             )
             return None
-        if self._renderer is None:
+        pose = self._batch.pose(0)
+        if self._renderer is None and self._human == "browser":
+            from aerobat_gym.envs.browser import LiveView
+
+            title = self.spec.id if self.spec is not None else type(self).__name__
+            self._renderer = LiveView(
+                self._batch.params, pose, self._viewer_port, self.task.control_hz, title
+            )
+        elif self._renderer is None:
             from aerobat_gym.envs.rendering import AerobatRenderer
 
             self._renderer = AerobatRenderer(
                 self._batch.params, self.render_mode, self.render_size, self.task.control_hz
             )
-        return self._renderer.draw(self._batch.pose(0))
+        return self._renderer.draw(pose)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -347,7 +371,8 @@ class AerobatEnv(gym.Env):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_renderer"] = None  # images and windows do not pickle; a new one is made on demand
+        # images, windows and servers do not pickle; a new one is made on demand
+        state["_renderer"] = None
         return state
 
 

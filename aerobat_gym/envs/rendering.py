@@ -23,10 +23,12 @@ What a frame shows (a camera that follows the CoM, world axes, z up, seen from a
 
 A frame is a few dozen Pillow polygons and lines on one reused image (no figure, no GUI
 toolkit, so it needs no display); the text is pasted from cached glyphs of DejaVu Sans Mono.
-``human`` mode shows the same frames in a pyplot window at the control rate (real time);
-:func:`display_problem` says why a machine cannot show one (no display, or a non-interactive
-matplotlib backend), and the env refuses ``render_mode="human"`` at ``make`` time with that
-reason.
+``human`` mode shows the flight live in a browser where viser is installed (the ``viewer``
+extra: :class:`~aerobat_gym.envs.browser.LiveView`, a web server, so no display is needed);
+without viser it shows these frames in a pyplot window at the control rate (real time).
+:func:`human_backend` picks one; :func:`display_problem` says why a machine cannot open a
+window (no display, or a non-interactive matplotlib backend), and where neither way works the
+env refuses ``render_mode="human"`` at ``make`` time with that reason and what to install.
 """
 
 from __future__ import annotations
@@ -105,12 +107,57 @@ def display_problem() -> str | None:
 
 
 def human_mode_error(reason: str) -> str:
-    """The message of a refused ``render_mode="human"``: the reason and what to use instead."""
+    """The message of a refused ``render_mode="human"``: why neither the browser viewer nor a
+    window can show the flight, and what to install or use instead."""
     return (
-        f'render_mode="human" cannot open a window here: {reason}. Use '
-        'render_mode="rgb_array" for frames as arrays (gymnasium.wrappers.RecordVideo writes '
-        "them to MP4), or evaluate.py --video to record an episode per policy"
+        'render_mode="human" cannot show the flight here: viser is not installed (pip install '
+        "aerobat_gym[viewer] serves it to a browser, no display needed) and no window can open: "
+        f'{reason}. Or use render_mode="rgb_array" for frames as arrays '
+        "(gymnasium.wrappers.RecordVideo writes them to MP4), or evaluate.py --video to record "
+        "an episode per policy"
     )
+
+
+def human_backend() -> str:
+    """How ``render_mode="human"`` shows the flight here: "browser" where viser imports (the
+    ``viewer`` extra; :class:`~aerobat_gym.envs.browser.LiveView`), else "window" (a pyplot
+    window) where one can open.
+
+    Raises:
+        RuntimeError: neither works (:func:`human_mode_error`: the reason, what to install).
+    """
+    try:
+        import viser  # noqa: F401  (the browser viewer's server)
+    except ImportError:
+        pass
+    else:
+        return "browser"
+    reason = display_problem()
+    if reason is not None:
+        raise RuntimeError(human_mode_error(reason))
+    return "window"
+
+
+class CoMTrail:
+    """The CoM positions of one robot over the last :data:`TRAIL_SECONDS`, oldest first."""
+
+    def __init__(self) -> None:
+        self._points: deque[tuple[float, np.ndarray]] = deque()
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    def add(self, time: float, position: np.ndarray) -> np.ndarray:
+        """Add the (3,) world position (m) at ``time`` (s); returns the (K, 3) trail, this
+        position last. A time earlier than the last one starts a new trail (a reset)."""
+        trail = self._points
+        if trail and time < trail[-1][0]:
+            trail.clear()
+        if not trail or time > trail[-1][0]:
+            trail.append((time, np.array(position, dtype=float)))
+        while trail[0][0] < time - TRAIL_SECONDS:
+            trail.popleft()
+        return np.array([p for _, p in trail])
 
 
 def _rot2(phi: float, v: np.ndarray) -> np.ndarray:
@@ -260,7 +307,7 @@ class AerobatRenderer:
         # (3, 3): world offsets to (screen u right, screen v up, depth toward the camera)
         self._view = np.stack([right, up, toward], axis=1)
         self._glyphs = _Glyphs(max(6, round(ss * min(self.width, self.height) / 36)))
-        self._trails: dict[int, deque] = {}
+        self._trails: dict[int, CoMTrail] = {}
         m = params.mass
         th = np.linspace(0.0, 2.0 * math.pi, 17)
         r, half = m.body_radius, 0.5 * m.body_length
@@ -308,14 +355,7 @@ class AerobatRenderer:
         """(K, 3) world CoM positions of robot ``row`` over the last TRAIL_SECONDS, oldest
         first, this one last; a time earlier than the last drawn one starts a new trail (a
         reset)."""
-        trail = self._trails.setdefault(row, deque())
-        if trail and time < trail[-1][0]:
-            trail.clear()
-        if not trail or time > trail[-1][0]:
-            trail.append((time, np.array(position, dtype=float)))
-        while trail[0][0] < time - TRAIL_SECONDS:
-            trail.popleft()
-        return np.array([p for _, p in trail])
+        return self._trails.setdefault(row, CoMTrail()).add(time, position)
 
     def _line(self, px: np.ndarray, color, width: int) -> None:
         if len(px) > 1:
