@@ -141,13 +141,25 @@ def membrane_pixels(image: np.ndarray) -> int:
     )
 
 
+def _chromium_screenshot(url: str, shot: Path) -> np.ndarray:
+    """(700, 1000, 3) uint8 screenshot of ``url`` by headless Chromium (software WebGL)."""
+    from PIL import Image
+
+    subprocess.run(
+        [CHROMIUM or "chromium", "--headless", "--no-sandbox", "--use-angle=swiftshader",
+         "--enable-unsafe-swiftshader", "--window-size=1000,700",
+         "--virtual-time-budget=15000", f"--screenshot={shot}", url],
+        check=True, capture_output=True, timeout=180,
+        env={**os.environ, "HOME": str(shot.parent)},
+    )  # fmt: skip
+    return np.asarray(Image.open(shot).convert("RGB"))
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("viser") is None, reason="viser is not installed "
                     "(pip install 'aerobat_gym[viewer]')")  # fmt: skip
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install chromium)")
 def test_the_page_draws_the_robot_in_headless_chromium(tmp_path) -> None:
-    from PIL import Image
-
     flight = _as_built_flight()
     path = flight.save(tmp_path / "flight.npz")
     start = flight.time[-1] - flight.time[0]  # its last step: the plates feathered
@@ -168,14 +180,7 @@ def test_the_page_draws_the_robot_in_headless_chromium(tmp_path) -> None:
                 break
         assert any("viewer at http://" in li for li in lines), "".join(lines)
         shot = tmp_path / "shot.png"
-        subprocess.run(
-            [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
-             "--enable-unsafe-swiftshader", "--window-size=1000,700",
-             "--virtual-time-budget=15000", f"--screenshot={shot}", f"http://127.0.0.1:{port}/"],
-            check=True, capture_output=True, timeout=180,
-            env={**os.environ, "HOME": str(tmp_path)},
-        )  # fmt: skip
-        image = np.asarray(Image.open(shot).convert("RGB"))
+        image = _chromium_screenshot(f"http://127.0.0.1:{port}/", shot)
     finally:
         server.terminate()
         server.wait(timeout=30)
@@ -246,6 +251,30 @@ def test_human_mode_serves_the_flight_live_and_close_frees_the_port(capsys, monk
     assert again.unwrapped._renderer.port == port
     again.close()
     assert _refused(port)
+
+
+@pytest.mark.slow
+@NEEDS_VISER
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install chromium)")
+def test_the_live_page_draws_the_robot_in_headless_chromium(tmp_path) -> None:
+    port = _free_port()
+    env = gym.make("Aerobat/PitchHold-v1", render_mode="human", viewer_port=port)
+    try:
+        env.reset(seed=0)
+        for _ in range(10):
+            env.step(env.action_space.sample())
+        # the server answers from its own threads while this one waits for the browser
+        url = f"http://127.0.0.1:{port}/"
+        image = _chromium_screenshot(url, tmp_path / "live.png")
+        env.unwrapped._renderer.scene.robot.visible = False
+        bare = _chromium_screenshot(url, tmp_path / "bare.png")
+    finally:
+        env.close()
+    assert image.shape == (700, 1000, 3) and image.std() > 20  # a scene and a panel
+    # the robot is drawn: hiding it (body, links, plates) changes part of the canvas (the
+    # plates' colour test above does not apply: from this view they blend with the grid)
+    changed = np.abs(image.astype(int) - bare.astype(int)).sum(axis=-1) > 60
+    assert changed.sum() > 2000
 
 
 def test_human_mode_picks_the_browser_with_viser_else_the_window(monkeypatch) -> None:
