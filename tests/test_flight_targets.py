@@ -54,3 +54,22 @@ def test_without_extended_the_six_targets_stay():
     names = [t.name for t in evaluate_targets(om, om, 1.0, 33.0)]
     assert names == ["open_loop_no_flip", "closed_loop_hold", "closed_loop_transient",
                      "closed_loop_limit_cycle", "swing", "hover_lift"]  # fmt: skip
+
+
+def test_hover_lift_of_feathered_plates_is_taken_at_the_trim_pitch():
+    """The as-built force leans forward (thrust): its hover lift is the force's size in the
+    symmetry plane, what a hover at the trim pitch lifts; the rigid plates' stays the level
+    body's."""
+    from aerobat_gym.physics.loads import held_body_loads, wing_cycle
+    from aerobat_gym.studies.reproduction import hover_lift_ratio
+
+    for p, feathered in ((AerobatParams.as_built(), True), (AerobatParams.paper_2021(), False)):
+        zp = np.array(p.linkage.fdc_nominal)
+        loads = held_body_loads(wing_cycle(zp, p, 24), params=p)
+        f = loads.mean_force_world
+        ratio = hover_lift_ratio(zp, p)
+        if feathered:
+            assert ratio == pytest.approx(math.hypot(f[0], f[2]) / loads.weight)
+            assert ratio > 1.5 * loads.lift_to_weight
+        else:
+            assert ratio == loads.lift_to_weight

@@ -122,6 +122,15 @@ class CycleLoads:
         return self.lift / self.weight
 
     @property
+    def trim_lift_to_weight(self) -> float:
+        """The cycle-mean force in the body's symmetry plane over the weight: the lift of a hover
+        at the pitch that makes that force vertical (for a body held still its body-frame
+        loads do not depend on the pitch). Equal to :attr:`lift_to_weight` when the force is
+        vertical already, as the rigid plates' is at pitch 0."""
+        f = self.mean_force_world
+        return float(math.hypot(f[0], f[2])) / self.weight
+
+    @property
     def pitch_moment_nose_up(self) -> float:
         """Cycle-mean nose-up pitch moment about the system CoM, N m (-mean body-y moment)."""
         return -float(self.mean_moment_com_body[1])

@@ -106,15 +106,19 @@ def _differential_evolution(objective, bounds, popsize, maxiter, seed, x0, on_ge
 
 
 def hover_lift_ratio(fdc_lengths, params: AerobatParams) -> float:
-    """Cycle-mean lift over weight with the body held level at rest (``-inf`` where the
-    linkage cannot close: such a candidate cannot fly)."""
+    """Cycle-mean lift over weight with the body held at rest (``-inf`` where the linkage
+    cannot close: such a candidate cannot fly): held level for rigid plates, whose force is
+    vertical there; with feathering, whose force leans forward (thrust), at the hover trim
+    pitch that makes it vertical (:attr:`~aerobat_gym.physics.loads.CycleLoads.trim_lift_to_weight`;
+    held level, the as-built robot's lift would read 0.2-0.3 of what it can hover with)."""
     from aerobat_gym.physics import LinkageError
 
     try:
         cycle = wing_cycle(fdc_lengths, params, LIFT_POINTS)
     except LinkageError:
         return -math.inf
-    return held_body_loads(cycle, params=params).lift_to_weight
+    loads = held_body_loads(cycle, params=params)
+    return loads.trim_lift_to_weight if params.feathering.enabled else loads.lift_to_weight
 
 
 def optimize_zero_path(

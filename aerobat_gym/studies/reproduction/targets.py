@@ -111,7 +111,8 @@ def evaluate_targets(
         ),
         TargetResult(
             "hover_lift",
-            f"hover lift at l_ref,zp within +-{LIFT_TOLERANCE:.0%} of the weight (body held)",
+            f"hover lift at l_ref,zp within +-{LIFT_TOLERANCE:.0%} of the weight (body held"
+            + (", at the hover trim pitch)" if extended else ")"),
             lift_to_weight,
             "of the weight",
             abs(lift_to_weight - 1.0) <= LIFT_TOLERANCE,
