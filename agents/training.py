@@ -218,18 +218,22 @@ class Session:
         s = cls(cfg["env_id"], dict(cfg["hyperparams"]), cfg["seed"], **settings)
         history = _previous_sessions(rf.path)
         s._lock = files.lock_run(rf.path)  # before touching anything in the folder
-        s.run, s.config = rf, cfg
-        s.history = history
-        rf.remove_leftovers()
-        start = rf.resume_point()
-        if start is None:  # stopped before its first checkpoint: nothing to lose, start over
-            s._build_fresh()
-        else:
-            s._load(start, trust_pickle)
-        if timesteps is not None:
-            s._set_total(s.steps_before + timesteps, f"--timesteps {timesteps}: the budget")
-        else:
-            s._set_total(cfg["timesteps"], "the run's budget")
+        try:
+            s.run, s.config = rf, cfg
+            s.history = history
+            rf.remove_leftovers()
+            start = rf.resume_point()
+            if start is None:  # stopped before its first checkpoint: nothing to lose, restart
+                s._build_fresh()
+            else:
+                s._load(start, trust_pickle)
+            if timesteps is not None:
+                s._set_total(s.steps_before + timesteps, f"--timesteps {timesteps}: the budget")
+            else:
+                s._set_total(cfg["timesteps"], "the run's budget")
+        except BaseException:
+            s.release()
+            raise
         return s
 
     def _load(self, start: Checkpoint, trust_pickle: bool) -> None:
@@ -351,6 +355,18 @@ class Session:
                 :attr:`eval_state` there). One returning False ends training like a budget
                 reached: the model is saved and the status is 0.
         """
+        try:
+            return self._run_training(callbacks)
+        finally:
+            self.release()
+
+    def release(self) -> None:
+        """Let go of the run folder's lock (the session has finished with the folder)."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
+
+    def _run_training(self, callbacks: Sequence[Any]) -> int:
         import sys
 
         from stable_baselines3.common.callbacks import CallbackList

@@ -9,6 +9,7 @@ position box (``OPEN``).
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import pickle
@@ -93,6 +94,9 @@ def test_gymnasium_check_env(env_id: str) -> None:
     # neither viser (the browser viewer) nor a window (tested apart), so there only the
     # "rgb_array" mode is checked
     headless = importlib.util.find_spec("viser") is None and display_problem() is not None
+    # garbage of earlier tests (a file they left open) is collected now, so that its
+    # ResourceWarning is not counted as check_env's
+    gc.collect()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=headless)

@@ -446,3 +446,21 @@ def test_a_deleted_run_folder_is_reported_as_gone(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert f"the run folder {session.run.path} is gone: nothing is left to resume" in err
     assert "intact" not in err
+
+
+def test_a_finished_session_lets_go_of_its_run_lock(tmp_path) -> None:
+    """Training holds the run folder's lock and releases it when it ends, so the same
+    process (a sweep, a notebook) can train in it again and no lock file is left open."""
+    from agents import files
+    from agents.ppo import load_hyperparams
+    from agents.training import Session
+
+    hp = load_hyperparams(ENV_ID, _tiny_hp(tmp_path))
+    settings = {"device": "cpu", "checkpoint_freq": 0, "progress": False, "command": "test"}
+    session = Session.new(
+        ENV_ID, hp, seed=0, timesteps=None, runs_dir=tmp_path, name="r", **settings
+    )
+    assert session.run_training() == 0
+    lock = files.lock_run(session.run.path)  # raises RunLocked while the session holds it
+    assert lock is not None
+    lock.close()
