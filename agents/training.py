@@ -125,10 +125,12 @@ class Session:
         checkpoint_freq: int,
         progress: bool,
         command: str,
+        quiet: bool = False,
     ) -> None:
         self.env_id, self.hp, self.seed = env_id, hp, int(seed)
         self.device, self.checkpoint_freq = device, int(checkpoint_freq)
-        self.progress, self.command = progress, command
+        self.progress, self.command = progress and not quiet, command
+        self.quiet = bool(quiet)
         self.stop_signal: int | None = None
         self.run: RunFolder | None = None
         self.config: dict[str, Any] = {}
@@ -321,9 +323,10 @@ class Session:
         return ck
 
     def _report(self, line: str) -> None:
-        """Print an evaluation's line (above the progress bar, or alone with none) and keep it
-        in the run folder's train.log."""
-        print(line, flush=True)
+        """Print an evaluation's line (above the progress bar, or alone with none; not with
+        ``quiet``) and keep it in the run folder's train.log."""
+        if not self.quiet:
+            print(line, flush=True)
         assert self.run is not None
         files.append_line(self.run.path / TRAIN_LOG, line)
 

@@ -63,3 +63,22 @@ def test_training_prints_a_line_at_every_evaluation(tmp_path, progress: bool) ->
     best = max(float(m.group(2)) for m in matches if m)
     final = re.search(r"best mean eval return (-?\d+\.\d+)", r.stdout)
     assert final is not None and abs(float(final.group(1)) - best) <= 0.005
+
+
+def test_quiet_training_prints_no_lines_and_keeps_them_in_the_log(tmp_path) -> None:
+    """``--quiet``: neither the bar nor the evaluation lines on the console; train.log still
+    holds the lines, and the run folder and the ``done:`` line are still said."""
+    from conftest import TINY_HYPERPARAMS
+
+    hp = tmp_path / "tiny.yml"
+    hp.write_text(TINY_HYPERPARAMS)
+    cmd = [
+        sys.executable, "train.py", "--env", ENV_ID, "--hyperparams", str(hp), "--runs-dir",
+        str(tmp_path / "runs"), "--name", "r", "--checkpoint-freq", "0", "--quiet",
+    ]  # fmt: skip
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    assert "eval step" not in r.stdout + r.stderr
+    assert "run folder:" in r.stdout and "done:" in r.stdout
+    log = (tmp_path / "runs" / "Aerobat_PitchHold-v1" / "r" / "train.log").read_text()
+    assert [LINE.match(ln) is not None for ln in log.splitlines()] == [True, True]

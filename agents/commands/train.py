@@ -68,6 +68,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         "checkpoints are taken at the first rollout boundary past each multiple",
     )
     cli.add_progress(ap)
+    ap.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar and no evaluation lines (they are still kept in the run "
+        "folder's train.log)",
+    )
     cli.add_device(ap)
     cli.add_trust_pickle(
         ap,
@@ -102,6 +108,7 @@ def main(argv=None) -> int:
         "checkpoint_freq": args.checkpoint_freq,
         "progress": not args.no_progress,
         "command": command,
+        "quiet": args.quiet,
     }
     try:
         check_device_available(args.device)
