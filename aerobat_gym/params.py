@@ -836,6 +836,17 @@ class FeatheringParams:
             "FeatheringParams.damping_ratio", z, "[0, 2] (membranes: 0.02-0.1)",
         )  # fmt: skip
 
+    def spring_and_damper(
+        self, inertia: tuple[float, float]
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """((k_humerus, k_radius) N m/rad, (c_humerus, c_radius) N m s/rad): the plates'
+        springs and their dampers c = 2 zeta sqrt(k I), for their inertias ``inertia``
+        (humerus, radius plate, kg m^2)."""
+        k = (self.stiffness_humerus, self.stiffness_radius)
+        c = tuple(2.0 * self.damping_ratio * math.sqrt(kk * ii)
+                  for kk, ii in zip(k, inertia, strict=True))  # fmt: skip
+        return k, c  # type: ignore[return-value]
+
 
 #: Default physics step by coupling model, s [ours; the time-step studies are docs/timestep.md].
 #: Both divide the wingbeat (0.1 s) and the 50 and 100 Hz control periods.

@@ -231,3 +231,21 @@ def test_as_built_preset_turns_every_mechanism_on():
     assert p.aero.plate_chord_ahead == 0.0 and p.aero.reverse_flow == "spar_led"
     assert p.body_drag.cda_axial > 0.0 and p.fdc.v_max < math.inf
     assert AerobatParams.as_built(**{"mass.balance": -0.01}).mass.balance == -0.01
+
+
+def test_first_stage_ignores_the_previous_robots_rates():
+    """The stage scratch is shared by a batch's robots: at the first stage the rates left by
+    the robot before (NaN if it diverged) must not enter the stage inputs."""
+    zs = np.zeros((12, 3))
+    fs = np.zeros((7, 8))
+    zs[0] = (0.1, 0.2, 0.3)
+    fs[0] = np.arange(8.0)
+    zs[2] = np.nan
+    fs[2] = np.nan
+    it._mech_stage(True, True, 0.0, 0.0025, zs, fs, zs[2], fs[2])
+    np.testing.assert_array_equal(zs[1], zs[0])
+    np.testing.assert_array_equal(fs[1], fs[0])
+    zs[2], fs[2] = 1.0, 2.0
+    it._mech_stage(True, True, 0.5, 0.0025, zs, fs, zs[2], fs[2])
+    np.testing.assert_allclose(zs[1], zs[0] + 0.5 * 0.0025)
+    np.testing.assert_allclose(fs[1], fs[0] + 0.5 * 0.0025 * 2.0)

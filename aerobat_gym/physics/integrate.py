@@ -178,12 +178,10 @@ def pack_constants(dt, crank_kd, omega_ref, fdc_kp, fdc_kd, tol, max_iter, vmax,
     on = inflow is not None and inflow.enabled
     fon = feathering is not None and feathering.enabled
     if fon:
-        k = (feathering.stiffness_humerus, feathering.stiffness_radius)
         inertia = tuple(float(i) for i in feather_inertia)
         if not all(math.isfinite(i) and i > 0.0 for i in inertia):
             raise ValueError(f"feather_inertia must be two finite values > 0, got {inertia}")
-        c = tuple(2.0 * feathering.damping_ratio * math.sqrt(kk * ii)
-                  for kk, ii in zip(k, inertia, strict=True))  # fmt: skip
+        k, c = feathering.spring_and_damper(inertia)
         for name, kk, ii in zip(("humerus", "radius"), k, inertia, strict=True):
             # RK4 follows the plate's free oscillation to 1e-3 of its frequency per step up to
             # omega_n dt = 0.5 (and is stable to 2.8): past it the step, not the membrane,
@@ -759,12 +757,15 @@ def _feather_rates(kin, fk, Qf, df):
 @njit(cache=True, inline="always")
 def _mech_stage(inflow, feather, a, h, zs, fs, dz, df):
     """Stage inputs of the opt-in mechanisms: zk = z0 + a h dz (the inflow), fk = f0 + a h df
-    (the feathering); each holds its state at t while its mechanism is off (the scratch is
-    shared by the robots of a batch, which may differ)."""
+    (the feathering); each holds its state at t at the first stage (a = 0) and while its
+    mechanism is off. The scratch is shared by the robots of a batch, which may differ: at
+    the first stage dz and df still hold the previous robot's rates, which must not enter
+    (0 x NaN is NaN)."""
+    step = a != 0.0
     for i in range(3):
-        zs[1, i] = zs[0, i] + a * h * dz[i] if inflow else zs[0, i]
+        zs[1, i] = zs[0, i] + a * h * dz[i] if inflow and step else zs[0, i]
     for i in range(8):
-        fs[1, i] = fs[0, i] + a * h * df[i] if feather else fs[0, i]
+        fs[1, i] = fs[0, i] + a * h * df[i] if feather and step else fs[0, i]
 
 
 @njit(cache=True, inline="always")

@@ -238,11 +238,11 @@ def _periodic_feathering(cycle: WingCycle, p: AerobatParams, aero) -> np.ndarray
     (the aerodynamic moment is evaluated at the neighbouring samples' wing motion), from rest,
     over :data:`FEATHER_CYCLES` wingbeats; the last one is returned."""
     n = cycle.crank.size
-    fp = p.feathering
     h = 2.0 * math.pi / (p.crank.omega_ref * n)
-    inertia = np.array(feather_inertia(p.aero) * 2)
-    k = np.array((fp.stiffness_humerus, fp.stiffness_radius) * 2)
-    c = 2.0 * fp.damping_ratio * np.sqrt(k * inertia)
+    plates = feather_inertia(p.aero)
+    springs, dampers = p.feathering.spring_and_damper(plates)
+    # per plate, left wing then right: humerus, radius, humerus, radius
+    inertia, k, c = (np.array(v * 2) for v in (plates, springs, dampers))
 
     def rates(j, y):
         m = aero(j, y[:4], y[4:]).feather_moments
