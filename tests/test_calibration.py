@@ -4,6 +4,7 @@ from, the generic report and plot, the grid-edge warning, the regrade of a saved
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -98,9 +99,11 @@ def test_as_built_grid_keeps_the_humerus_stiffness_at_the_same_cauchy_number() -
         p = base.replace(AS_BUILT_GRID.overrides(pt, base))  # every point is a valid model
         assert p.feathering.stiffness_humerus == pytest.approx(p.feathering.stiffness_radius / 20)
     assert set(GRIDS) == set(TINY_GRIDS) == set(MODELS) == set(PUBLISHED_VALUES)
-    # the documented plausible stiffness range, inside the grid
+    # above the plates' feathering resonance (0.027 N m/rad, where the hover lift is gone), and
+    # the first points' best stiffness, 0.09, inside the grid rather than on its edge
     ks = AS_BUILT_GRID.axes["feathering.stiffness_radius"]
-    assert min(ks) <= 0.02 and max(ks) >= 0.09
+    assert min(ks) > 0.027 and min(ks) < 0.09 < max(ks)
+    assert min(AS_BUILT_GRID.axes["mass.balance"]) < 0.0 < max(AS_BUILT_GRID.axes["mass.balance"])
 
 
 def test_edge_warning_names_the_axes_the_chosen_point_sits_on() -> None:
@@ -184,6 +187,20 @@ def test_as_built_perturbations_are_the_issue_list() -> None:
     assert labels[0] == "balance -2 mm" and len(labels) == 9
 
 
+def test_search_bounds_are_the_budget_s_and_refuse_bad_values() -> None:
+    from aerobat_gym.studies.calibration.grid import CALIBRATION_BUDGETS
+    from aerobat_gym.studies.reproduction import BUDGETS, K_C_MAX, K_C_MIN
+    from aerobat_gym.studies.reproduction.optimize import gain_bounds
+
+    assert gain_bounds(CALIBRATION_BUDGETS["paper_2021"]) == (K_C_MIN, K_C_MAX)
+    assert gain_bounds(CALIBRATION_BUDGETS["as_built"]) == ((-0.03,) * 4, (0.03,) * 4)
+    assert CALIBRATION_BUDGETS["paper_2021"].zp_margin == 0.0
+    for field, bad in (("kc_bound", 0.0), ("kc_bound", math.nan), ("zp_margin", 0.5),
+                       ("zp_margin", -0.1)):  # fmt: skip
+        with pytest.raises(ValueError, match=f"{field} {bad!r}"):
+            dataclasses.replace(BUDGETS["tiny"], **{field: bad})
+
+
 def test_departures_count_the_model_s_published_values() -> None:
     pt = {"mass.body_length": 0.2, "aero.plate_chord": 0.12}
     paper = PointResult(dict(pt), np.zeros(4), np.zeros(4), [], model="paper_2021")
@@ -219,6 +236,41 @@ def test_as_built_tiny_budget_runs_end_to_end(tmp_path) -> None:
     assert "On the grid's edge: feathering stiffness" in md and "Model: `as_built`" in md
     assert (out / "calibration.png").stat().st_size > 1000
     assert all(math.isfinite(p["l_ref_zp_mm"][0]) for p in data["points"])
+    # the as-built searches: gains within +-0.03 m/rad, the zero path 10 % inside the box
+    assert data["kc_bound_m_per_rad"] == 0.03 and data["zp_margin"] == 0.10
+    p0 = AerobatParams.as_built()
+    lo, hi = np.array(p0.fdc_min) * 1e3, np.array(p0.fdc_max) * 1e3
+    for p in data["points"]:
+        assert np.all(np.abs(p["K_c_m_per_rad"]) <= 0.03 + 1e-12)
+        zp, inner = np.array(p["l_ref_zp_mm"]), 0.1 * (hi - lo) - 1e-9
+        assert np.all(zp >= lo + inner) and np.all(zp <= hi - inner)
+    # each point was written to points.jsonl as it finished; an interrupted run (one point
+    # written, no report) resumes with that point as it was and flies only the other
+    lines = (out / "points.jsonl").read_text().splitlines()
+    assert [json.loads(line)["point"] for line in lines] == [p["point"] for p in data["points"]]
+    part = tmp_path / "interrupted"
+    part.mkdir()
+    (part / "points.jsonl").write_text(lines[0] + "\n")
+    cmd2 = [*cmd[:-1], str(part)]
+    refused = subprocess.run(cmd2, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+    proc = subprocess.run([*cmd2, "--resume"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=900)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "resuming" in proc.stdout and "1 of 2 points done" in proc.stdout
+    resumed = json.loads((part / "calibration.json").read_text())
+    first, kept = data["points"][0], resumed["points"][0]
+    # as saved; the zero path to the last digit of the mm -> m -> mm round trip
+    assert kept["l_ref_zp_mm"] == pytest.approx(first["l_ref_zp_mm"], rel=1e-14)
+    assert {**kept, "l_ref_zp_mm": None} == {**first, "l_ref_zp_mm": None}
+    assert len((part / "points.jsonl").read_text().splitlines()) == 2
+    # a points file of another seed is refused, naming the line
+    other = tmp_path / "other-seed"
+    other.mkdir()
+    (other / "points.jsonl").write_text(lines[0] + "\n")
+    proc = subprocess.run([*cmd[:-1], str(other), "--resume", "--seed", "1"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 2 and "points.jsonl:1" in proc.stderr and "seed 0" in proc.stderr
 
 
 def test_regrade_command_on_the_saved_calibration_reproduces_its_tables(tmp_path) -> None:

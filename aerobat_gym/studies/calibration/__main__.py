@@ -18,11 +18,12 @@ from aerobat_gym._files import load_json
 from aerobat_gym.studies import _io
 
 from .grid import (
-    CALIBRATION_BUDGET,
+    CALIBRATION_BUDGETS,
     GRIDS,
     MODELS,
     PUBLISHED_VALUES,
     TINY_CALIBRATION_BUDGET,
+    TINY_CALIBRATION_BUDGETS,
     TINY_GRIDS,
     CalibrationGrid,
     PointResult,
@@ -35,6 +36,8 @@ from .grid import (
 from .sensitivity import PERTURBATIONS, SensitivityRow, sensitivity
 
 OUTPUT_FILES = ("calibration.json", "calibration.md", "calibration.png")
+#: One line per finished grid point, appended as each finishes: what ``--resume`` reads back.
+POINTS_FILE = "points.jsonl"
 EXIT_REFUSED = 2
 #: The tiny budget's grid of the paper model (``grid.TINY_GRIDS`` has every model's).
 TINY_GRID = TINY_GRIDS["paper_2021"]
@@ -233,6 +236,32 @@ def load_calibration(path: Path) -> dict[str, Any]:
     }
 
 
+def read_points(path: Path, model: str, budget: str, seed: int) -> list[PointResult]:
+    """The finished points of an interrupted run (its ``points.jsonl``).
+
+    Raises:
+        ValueError: a line that is not a point, or a point of another model, budget or seed
+            (named with its line number).
+    """
+    out = []
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            d = json.loads(line)
+            r = PointResult.from_dict(d)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}:{n}: not a calibration point ({exc})") from exc
+        run = (d.get("model"), d.get("budget"), d.get("seed"))
+        if run != (model, budget, seed):
+            raise ValueError(
+                f"{path}:{n}: a point of model {run[0]!r}, budget {run[1]!r}, seed {run[2]!r}; "
+                f"this run is model {model!r}, budget {budget!r}, seed {seed!r}"
+            )
+        out.append(r)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m aerobat_gym.studies.calibration",
@@ -269,12 +298,23 @@ def main(argv: list[str] | None = None) -> int:
         "and redo only the robustness grading and the sensitivity; --budget, --seed and "
         "--model are taken from it",
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help=f"continue an interrupted run in --out: the points in its {POINTS_FILE} are kept, "
+        "the others flown",
+    )
     args = parser.parse_args(argv)  # fmt: skip
+    if args.resume and (args.out is None or args.regrade is not None):
+        print("error: --resume needs the interrupted run's --out, and no --regrade",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_REFUSED
     out = args.out if args.out is not None else _io.default_out_dir("calibration")
-    clash = _io.existing_outputs(out, OUTPUT_FILES)
+    clash = _io.existing_outputs(out, OUTPUT_FILES if args.resume else (*OUTPUT_FILES, POINTS_FILE))
     if clash:
+        hint = "" if args.resume or clash != [POINTS_FILE] else " or --resume to continue it"
         print(f"error: output folder {out} already holds a calibration ({', '.join(clash)}); "
-              "pass a new --out", file=sys.stderr)  # fmt: skip
+              f"pass a new --out{hint}", file=sys.stderr)  # fmt: skip
         return EXIT_REFUSED
     from tqdm import tqdm
 
@@ -293,7 +333,25 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_REFUSED
     else:
         grid = (TINY_GRIDS if args.budget == "tiny" else GRIDS)[args.model]
-    budget = TINY_CALIBRATION_BUDGET if args.budget == "tiny" else CALIBRATION_BUDGET
+    budget = (TINY_CALIBRATION_BUDGETS if args.budget == "tiny" else CALIBRATION_BUDGETS)[
+        args.model
+    ]
+    done: list[PointResult] = []
+    points_path = out / POINTS_FILE
+    if args.resume and points_path.exists():
+        try:
+            done = read_points(points_path, args.model, budget.name, args.seed)
+        except (OSError, ValueError) as exc:
+            print(f"error: --resume: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        print(f"resuming {out}: {len(done)} of {len(grid.points())} points done")
+
+    def save_point(r: PointResult) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        line = json.dumps({**r.to_dict(), "budget": budget.name, "seed": args.seed})
+        with points_path.open("a", encoding="utf-8") as f:
+            f.write(line + "\n")
+
     t0 = time.perf_counter()
     n_points = 0 if previous is not None else len(grid.points())
     bar = tqdm(total=n_points + 2, desc=f"calibration ({args.model}, {args.budget})",
@@ -304,7 +362,8 @@ def main(argv: list[str] | None = None) -> int:
         bar.update()
 
     if previous is None:
-        results = run_grid(grid, budget, seed=args.seed, model=args.model, progress=progress)
+        results = run_grid(grid, budget, seed=args.seed, model=args.model, progress=progress,
+                           done=done, on_point=save_point)  # fmt: skip
     duration = 1.0 if args.budget == "tiny" else 5.0
     grade_robustness(results, duration=duration, progress=bar.set_postfix_str)
     bar.update()
@@ -321,6 +380,8 @@ def main(argv: list[str] | None = None) -> int:
         "model": args.model,
         "grid": grid.to_dict(),
         "budget": budget.name,
+        "kc_bound_m_per_rad": budget.kc_bound,
+        "zp_margin": budget.zp_margin,
         "seed": args.seed,
         "points": [r.to_dict() for r in results],
         "chosen": best.to_dict(),

@@ -55,6 +55,34 @@ MODELS: dict[str, Callable[[], AerobatParams]] = {
     "as_built": AerobatParams.as_built,
 }
 
+#: The as-built model's gain bound, m/rad [ours]. eq. (8) feeds back the instantaneous pitch,
+#: and with the feathered plates the pitch swings 10-19 deg within a wingbeat (0.17-0.33 rad).
+#: At the paper model's 0.5 m/rad the swing alone sweeps an FDC's command by 87-166 mm peak to
+#: peak, against ranges of 1.9-13.8 mm (L5b, L3c, L5a, L3b: 1.91, 3.15, 7.52, 13.76 mm): every
+#: loop the search finds is bang-bang, on the box 90-100 % of the time and bistable in the time
+#: step (docs/as_built_flight.md). At 0.03 m/rad the swing sweeps 5-10 mm, the middle of the
+#: ranges, so the loop works inside the box.
+AS_BUILT_KC_BOUND = 0.03
+#: The as-built model's zero-path margin: each FDC at least 10 % of its range from either end
+#: of the box, so that the loop about the zero path has room both ways (an unbounded search
+#: put L5a at its lower end, 10.90 mm, and the loop then rode that end).
+AS_BUILT_ZP_MARGIN = 0.10
+
+#: The calibration budget of each model (the gain bound and the zero-path margin differ).
+CALIBRATION_BUDGETS: dict[str, Budget] = {
+    "paper_2021": CALIBRATION_BUDGET,
+    "as_built": dataclasses.replace(
+        CALIBRATION_BUDGET, kc_bound=AS_BUILT_KC_BOUND, zp_margin=AS_BUILT_ZP_MARGIN
+    ),
+}
+#: The tiny calibration budget of each model.
+TINY_CALIBRATION_BUDGETS: dict[str, Budget] = {
+    "paper_2021": TINY_CALIBRATION_BUDGET,
+    "as_built": dataclasses.replace(
+        TINY_CALIBRATION_BUDGET, kc_bound=AS_BUILT_KC_BOUND, zp_margin=AS_BUILT_ZP_MARGIN
+    ),
+}
+
 #: The published values of the calibrated parameters, per model, where one exists: a grid
 #: point counts a departure for each it changes. The balance has none (the paper publishes no
 #: balance), so it is always calibrated; the body length is the lab's 100 mm [docs/model.md §5]
@@ -233,27 +261,24 @@ class CalibrationGrid:
 PAPER_2021_GRID = CalibrationGrid()
 
 #: The as-built model's grid: balance x feathering stiffness (the humerus plate's tied at
-#: 1/20), the chord left at 0.12 m (a third axis would triple the ~4 h cost; the robustness
-#: grading moves it +-10 %).
+#: 1/20), the chord left at 0.12 m (a third axis would triple the cost; the robustness grading
+#: moves it +-10 %).
 #:
-#: Balance, -50 to +50 mm: the KS plane from 100 mm ahead of the body CoM to 100 mm behind it,
-#: the ends of the 200 mm body (d = -ks_x m_body / m_total = -ks_x / 2). With the body held
-#: (nominal FDCs, inflow on) the feathered plates' force lies mostly along body x (forward
-#: 0.53 W, lift 0.16 W at 0.04 N m/rad), so the balance moves the pitch moment only by
-#: -d L: 0.03 mN m per mm, against +8.3 mN m nose up at the v1 -22 mm. A few mm around -22
-#: mm, as on the v1 grid, would leave the moment where it is. Over the 16 corners of the FDC
-#: box the balance of zero moment lies at -85 mm or beyond at 0.02 N m/rad and at +77 mm or
-#: beyond at 0.04, both outside the body: the grid takes the whole range the body allows, and
-#: the stiffness does the coarse trim (the best balance may well sit on an edge; the report
-#: says so).
+#: Balance, -25 to +25 mm. With the body held (nominal FDCs, inflow on) the feathered plates'
+#: force lies mostly along body x (forward 0.53 W, lift 0.16 W at 0.04 N m/rad), so the balance
+#: moves the hover moment only by -d L, 0.03 mN m per mm against +8.3 mN m nose up: no balance
+#: inside the body trims the hover (docs/as_built_flight.md). In flight it sets the static
+#: margin; the first points (docs/data/calibration/as-built-first-points.jsonl) flipped at the
+#: v1 -22 mm and flew at 0 mm, so the grid spans both and as far again nose heavy.
 #:
-#: Stiffness, 0.02-0.09 N m/rad (docs/feathering.md's plausible range, log-spaced): the held
-#: moment turns from nose down (-4.8 mN m at 0.02) to nose up (+8.3 at 0.04) inside it, so
-#: 0.03 sits between; above 0.09 the twist falls below the 20-45 deg of flapping wings.
+#: Stiffness, 0.04-0.13 N m/rad, log-spaced. Below 0.035 the plates approach their feathering
+#: resonance (10 Hz at 0.027) and the hover lift falls under half the weight; 0.09 met the
+#: most targets of the first points; 0.13 lies past the sources' plausible 0.02-0.09
+#: (docs/feathering.md: the twist falls below 20-45 deg) so that 0.09 is not the grid's edge.
 AS_BUILT_GRID = CalibrationGrid(
     axes={
-        "mass.balance": (-0.05, -0.025, 0.0, 0.025, 0.05),
-        "feathering.stiffness_radius": (0.02, 0.025, 0.03, 0.04, 0.06, 0.09),
+        "mass.balance": (-0.025, 0.0, 0.025),
+        "feathering.stiffness_radius": (0.04, 0.06, 0.09, 0.13),
     },
     tied={"feathering.stiffness_humerus": ("feathering.stiffness_radius", 1.0 / 20.0)},
 )
@@ -434,6 +459,12 @@ def point_label(point: dict[str, float]) -> str:
     return ", ".join(parts)
 
 
+def point_key(point: dict[str, float]) -> tuple[tuple[str, float], ...]:
+    """A grid point as a hashable key, its values rounded to 1e-12 (a point read back from
+    JSON matches the grid's)."""
+    return tuple((k, round(float(v), 12)) for k, v in point.items())
+
+
 def run_grid(
     grid: CalibrationGrid,
     budget: Budget,
@@ -441,17 +472,25 @@ def run_grid(
     seed: int = 0,
     model: str = "paper_2021",
     progress: Callable[[str], None] = lambda label: None,
+    done: list[PointResult] | None = None,
+    on_point: Callable[[PointResult], None] = lambda result: None,
 ) -> list[PointResult]:
-    """Evaluate every point of ``grid`` on the model ``model`` (a :data:`MODELS` key);
-    ``progress`` is called after each with a label."""
+    """Evaluate every point of ``grid`` on the model ``model`` (a :data:`MODELS` key), in the
+    grid's order; ``progress`` is called after each with a label and ``on_point`` with its
+    result as soon as it is known (the command line appends it to ``points.jsonl``). Points in
+    ``done`` (a resumed run's) are taken as they are, not flown again."""
     if model not in MODELS:
         raise ValueError(f"calibration model {model!r}; valid: one of {list(MODELS)}")
     base = MODELS[model]()
+    finished = {point_key(r.point or {}): r for r in done or []}
     out = []
     for pt in grid.points():
-        r = evaluate_point(
-            grid.overrides(pt, base), budget, seed=seed, base=base, model=model, point=pt
-        )
+        r = finished.get(point_key(pt))
+        if r is None:
+            r = evaluate_point(
+                grid.overrides(pt, base), budget, seed=seed, base=base, model=model, point=pt
+            )
+            on_point(r)
         out.append(r)
         progress(f"{point_label(pt)}: {r.targets_met}/{len(r.targets)}")
     return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,11 @@ class Budget:
         trim_pitch_deg, trim_speed: trim-map grid (pitch, deg; forward speed, m/s).
         trim_points: crank samples per cycle in the trim map.
         floquet: linearize the closed loop's period map (Floquet multipliers).
+        kc_bound: the gain search keeps each ``|K_c|`` at or below this, m/rad
+            (``K_C_MAX``: 0.5, the paper model's).
+        zp_margin: the zero-path search keeps each FDC this fraction of its range away from
+            both ends of the box (0: the whole box, the paper model's), so that the loop has
+            room both ways around it.
     """
 
     name: str
@@ -42,6 +48,14 @@ class Budget:
     trim_speed: tuple[float, ...]
     trim_points: int
     floquet: bool
+    kc_bound: float = 0.5
+    zp_margin: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.kc_bound) and self.kc_bound > 0.0):
+            raise ValueError(f"Budget.kc_bound {self.kc_bound!r} m/rad; valid: finite and > 0")
+        if not (math.isfinite(self.zp_margin) and 0.0 <= self.zp_margin < 0.5):
+            raise ValueError(f"Budget.zp_margin {self.zp_margin!r}; valid: [0, 0.5)")
 
 
 def grid(lo: float, hi: float, step: float) -> tuple[float, ...]:

@@ -19,9 +19,10 @@ from .budgets import Budget
 from .costs import eq9_cost, zero_path_cost
 from .flights import fly
 
-#: Bounds of the gain search K_c,min <= K_c <= K_c,max of eq. (9), m/rad per FDC [ours]. At
-#: 0.5 m/rad a 1 deg error moves an FDC by 8.7 mm, more than the widest range but L3b's: larger
-#: gains only saturate sooner, and a bound of 0.1 m/rad holds the searches at it.
+#: Bounds of the gain search K_c,min <= K_c <= K_c,max of eq. (9), m/rad per FDC [ours], the
+#: default :attr:`Budget.kc_bound`. At 0.5 m/rad a 1 deg error moves an FDC by 8.7 mm, more
+#: than the widest range but L3b's: larger gains only saturate sooner, and a bound of 0.1 m/rad
+#: holds the searches at it.
 K_C_MAX = (0.5, 0.5, 0.5, 0.5)
 K_C_MIN = (-0.5, -0.5, -0.5, -0.5)
 #: Crank samples of the hover-lift check of a zero-path candidate.
@@ -105,6 +106,12 @@ def _differential_evolution(objective, bounds, popsize, maxiter, seed, x0, on_ge
     return res, (history, history_x), time.perf_counter() - t0
 
 
+def gain_bounds(budget: Budget) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(K_c,min, K_c,max) of the gain search, m/rad per FDC: +-``budget.kc_bound``."""
+    b = float(budget.kc_bound)
+    return (-b,) * 4, (b,) * 4
+
+
 def hover_lift_ratio(fdc_lengths, params: AerobatParams) -> float:
     """Cycle-mean lift over weight with the body held at rest (``-inf`` where the linkage
     cannot close: such a candidate cannot fly): held level for rigid plates, whose force is
@@ -132,7 +139,8 @@ def optimize_zero_path(
 ) -> OptimizationResult:
     """Constant FDC lengths in the box minimizing :func:`zero_path_cost` (differential
     evolution on box-normalized coordinates) over open-loop flights from the documented start,
-    with the hover lift of each candidate (:func:`hover_lift_ratio`) in the cost.
+    with the hover lift of each candidate (:func:`hover_lift_ratio`) in the cost. Each FDC stays
+    ``budget.zp_margin`` of its range away from the box's ends.
 
     Args:
         x0: (4,) starting point, m (default the nominal lengths).
@@ -151,10 +159,11 @@ def optimize_zero_path(
 
     obj = _BatchObjective(evaluate, progress)
     start = np.array(p.linkage.fdc_nominal if x0 is None else x0, dtype=float)
-    u0 = np.clip((start - lo) / (hi - lo), 0.0, 1.0)
+    m = budget.zp_margin
+    u0 = np.clip((start - lo) / (hi - lo), m, 1.0 - m)
     iters = budget.zp_maxiter if maxiter is None else maxiter
     res, hist, wall = _differential_evolution(
-        obj, [(0.0, 1.0)] * 4, budget.zp_popsize, iters, seed, u0, lambda: None
+        obj, [(m, 1.0 - m)] * 4, budget.zp_popsize, iters, seed, u0, lambda: None
     )
     return OptimizationResult(
         lo + res.x * (hi - lo),
@@ -178,7 +187,8 @@ def optimize_gains(
     x0=None,
     progress: Callable[[], None] = lambda: None,
 ) -> OptimizationResult:
-    """K_c in [K_C_MIN, K_C_MAX] minimizing eq. (9) over ``budget.kc_duration`` flights from
+    """K_c in [-budget.kc_bound, budget.kc_bound] (default :data:`K_C_MIN`, :data:`K_C_MAX`)
+    minimizing eq. (9) over ``budget.kc_duration`` flights from
     the documented start, with the controller at CONTROL_DT, saturated to the box
     (differential evolution).
 
@@ -198,8 +208,9 @@ def optimize_gains(
         return eq9_cost(fl)
 
     obj = _BatchObjective(evaluate, progress)
-    bounds = list(zip(K_C_MIN, K_C_MAX, strict=True))
-    start = np.clip(np.zeros(4) if x0 is None else np.asarray(x0, dtype=float), K_C_MIN, K_C_MAX)
+    kc_min, kc_max = gain_bounds(budget)
+    bounds = list(zip(kc_min, kc_max, strict=True))
+    start = np.clip(np.zeros(4) if x0 is None else np.asarray(x0, dtype=float), kc_min, kc_max)
     iters = budget.kc_maxiter if maxiter is None else maxiter
     res, hist, wall = _differential_evolution(
         obj, bounds, budget.kc_popsize, iters, seed, start, lambda: None

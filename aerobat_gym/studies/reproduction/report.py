@@ -26,7 +26,7 @@ from .costs import (
 )
 from .flight_metrics import HOLD_TOL, HOLD_WINDOW_S, LIMIT_CYCLE_TOL
 from .flights import SAMPLE_DT
-from .optimize import K_C_MAX, K_C_MIN
+from .optimize import gain_bounds
 from .paper import (
     PAPER_FDC_NAMES,
     PAPER_FLIGHT_S,
@@ -88,7 +88,7 @@ def side_by_side(rep: Reproduction) -> list[dict[str, str]]:
         {
             "quantity": "K_c",
             "paper": "[0.42, -0.26, -0.38, -0.097] (units not stated)",
-            "ours": f"[{kc}] m/rad (bounds ±{K_C_MAX[0]:g})",
+            "ours": f"[{kc}] m/rad (bounds ±{rep.budget.kc_bound:g})",
         },
         {"quantity": "target pitch", "paper": "33°", "ours": f"{math.degrees(rep.pitch_ref):g}°"},
         {
@@ -190,7 +190,7 @@ def to_dict(rep: Reproduction) -> dict[str, Any]:
         "ours": {
             "l_ref_zp_mm": (rep.l_ref_zp * 1e3).tolist(),
             "K_c_m_per_rad": rep.K_c.tolist(),
-            "K_c_bounds_m_per_rad": [list(K_C_MIN), list(K_C_MAX)],
+            "K_c_bounds_m_per_rad": [list(b) for b in gain_bounds(rep.budget)],
             "pitch_ref_deg": math.degrees(rep.pitch_ref),
             "control_dt_s": SHIPPED_CONTROL_DT,
             "transient_s": cm.transient_s,
