@@ -193,10 +193,15 @@ def test_search_bounds_are_the_budget_s_and_refuse_bad_values() -> None:
     from aerobat_gym.studies.reproduction.optimize import gain_bounds
 
     assert gain_bounds(CALIBRATION_BUDGETS["paper_2021"]) == (K_C_MIN, K_C_MAX)
-    assert gain_bounds(CALIBRATION_BUDGETS["as_built"]) == ((-0.03,) * 4, (0.03,) * 4)
+    # as built: each FDC's range over a 20 deg swing, none above 0.03 m/rad
+    p = AerobatParams.as_built()
+    lo, hi = gain_bounds(CALIBRATION_BUDGETS["as_built"], p)
+    ranges = np.array(p.fdc_max) - np.array(p.fdc_min)
+    assert np.allclose(hi, np.minimum(0.03, ranges / math.radians(20.0)), rtol=1e-12)
+    assert np.array_equal(lo, -np.array(hi)) and hi[0] == 0.03 and hi[3] < 0.006
     assert CALIBRATION_BUDGETS["paper_2021"].zp_margin == 0.0
     for field, bad in (("kc_bound", 0.0), ("kc_bound", math.nan), ("zp_margin", 0.5),
-                       ("zp_margin", -0.1)):  # fmt: skip
+                       ("zp_margin", -0.1), ("kc_swing_deg", 0.0)):  # fmt: skip
         with pytest.raises(ValueError, match=f"{field} {bad!r}"):
             dataclasses.replace(BUDGETS["tiny"], **{field: bad})
 
@@ -236,12 +241,14 @@ def test_as_built_tiny_budget_runs_end_to_end(tmp_path) -> None:
     assert "On the grid's edge: feathering stiffness" in md and "Model: `as_built`" in md
     assert (out / "calibration.png").stat().st_size > 1000
     assert all(math.isfinite(p["l_ref_zp_mm"][0]) for p in data["points"])
-    # the as-built searches: gains within +-0.03 m/rad, the zero path 10 % inside the box
-    assert data["kc_bound_m_per_rad"] == 0.03 and data["zp_margin"] == 0.10
+    # the as-built searches: each gain within its FDC's range over a 20 deg swing and 0.03
+    # m/rad, the zero path 10 % inside the box
+    assert (data["kc_bound_m_per_rad"], data["kc_swing_deg"], data["zp_margin"]) == (0.03, 20, 0.1)
     p0 = AerobatParams.as_built()
     lo, hi = np.array(p0.fdc_min) * 1e3, np.array(p0.fdc_max) * 1e3
+    k_max = np.minimum(0.03, (hi - lo) * 1e-3 / math.radians(20.0))
     for p in data["points"]:
-        assert np.all(np.abs(p["K_c_m_per_rad"]) <= 0.03 + 1e-12)
+        assert np.all(np.abs(p["K_c_m_per_rad"]) <= k_max + 1e-12)
         zp, inner = np.array(p["l_ref_zp_mm"]), 0.1 * (hi - lo) - 1e-9
         assert np.all(zp >= lo + inner) and np.all(zp <= hi - inner)
     # each point was written to points.jsonl as it finished; an interrupted run (one point

@@ -5,9 +5,10 @@ docs/data/calibration/as-built-first-points.jsonl).
     python tools/as_built_point.py '{"mass.balance": 0.0, "feathering.stiffness_radius": 0.09,
         "feathering.stiffness_humerus": 0.0045}' [--kc-bound 0.03]
 
-The budget is the as-built calibration's (``CALIBRATION_BUDGETS["as_built"]``: gains within
-+-0.03 m/rad, the zero path 10 % of each range from the box's ends); ``--kc-bound B`` searches
-the gains in [-B, B] m/rad instead and ``--zp-margin M`` keeps the fraction M.
+The budget is the as-built calibration's (``CALIBRATION_BUDGETS["as_built"]``: each gain
+within its FDC's range over a 20 deg swing and 0.03 m/rad, the zero path 10 % of each range
+from the box's ends); ``--kc-bound B`` searches every gain in [-B, B] m/rad instead (no
+per-FDC bound) and ``--zp-margin M`` keeps the fraction M.
 Prints one JSON line: the overrides of ``AerobatParams.as_built()``, the targets met, each
 target's value, the flight summary, the zero path (mm), the gains (m/rad) and the wall time (s).
 About 12 min on the loaded 2-core development VM. The grid of such points is
@@ -36,7 +37,7 @@ def main() -> None:
     if args.kc_bound is not None:
         if not 0.0 < args.kc_bound <= 0.5:
             raise SystemExit(f"--kc-bound {args.kc_bound!r}: valid (0, 0.5] m/rad")
-        budget = dataclasses.replace(budget, kc_bound=args.kc_bound)
+        budget = dataclasses.replace(budget, kc_bound=args.kc_bound, kc_swing_deg=None)
     if args.zp_margin is not None:
         budget = dataclasses.replace(budget, zp_margin=args.zp_margin)
     t0 = time.time()
@@ -44,6 +45,7 @@ def main() -> None:
     print(json.dumps({
         "ov": overrides,
         "K_c_bound": budget.kc_bound,
+        "K_c_swing_deg": budget.kc_swing_deg,
         "zp_margin": budget.zp_margin,
         "met": r.targets_met,
         "targets": [(t.name, t.value, t.met) for t in r.targets],

@@ -381,6 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         "grid": grid.to_dict(),
         "budget": budget.name,
         "kc_bound_m_per_rad": budget.kc_bound,
+        "kc_swing_deg": budget.kc_swing_deg,
         "zp_margin": budget.zp_margin,
         "seed": args.seed,
         "points": [r.to_dict() for r in results],

@@ -55,14 +55,16 @@ MODELS: dict[str, Callable[[], AerobatParams]] = {
     "as_built": AerobatParams.as_built,
 }
 
-#: The as-built model's gain bound, m/rad [ours]. eq. (8) feeds back the instantaneous pitch,
-#: and with the feathered plates the pitch swings 10-19 deg within a wingbeat (0.17-0.33 rad).
-#: At the paper model's 0.5 m/rad the swing alone sweeps an FDC's command by 87-166 mm peak to
-#: peak, against ranges of 1.9-13.8 mm (L5b, L3c, L5a, L3b: 1.91, 3.15, 7.52, 13.76 mm): every
-#: loop the search finds is bang-bang, on the box 90-100 % of the time and bistable in the time
-#: step (docs/as_built_flight.md). At 0.03 m/rad the swing sweeps 5-10 mm, the middle of the
-#: ranges, so the loop works inside the box.
+#: The as-built model's gain bounds [ours]: each FDC's gain at most its range over a 20 deg
+#: pitch swing (L3b, L3c, L5a, L5b: 0.039, 0.009, 0.022, 0.0055 m/rad), and none above 0.03
+#: m/rad. eq. (8) feeds back the instantaneous pitch, and with the feathered plates the pitch
+#: swings 10-20 deg within a wingbeat. At the paper model's 0.5 m/rad the swing alone sweeps
+#: an FDC's command by 87-175 mm peak to peak, against ranges of 1.9-13.8 mm (L5b, L3c, L5a,
+#: L3b: 1.91, 3.15, 7.52, 13.76 mm): every loop the search found was bang-bang, on the box
+#: 90-100 % of the time and bistable in the time step; a uniform 0.03 m/rad still left L5b,
+#: the shortest, on the box all the time (docs/as_built_flight.md).
 AS_BUILT_KC_BOUND = 0.03
+AS_BUILT_KC_SWING_DEG = 20.0
 #: The as-built model's zero-path margin: each FDC at least 10 % of its range from either end
 #: of the box, so that the loop about the zero path has room both ways (an unbounded search
 #: put L5a at its lower end, 10.90 mm, and the loop then rode that end).
@@ -72,14 +74,20 @@ AS_BUILT_ZP_MARGIN = 0.10
 CALIBRATION_BUDGETS: dict[str, Budget] = {
     "paper_2021": CALIBRATION_BUDGET,
     "as_built": dataclasses.replace(
-        CALIBRATION_BUDGET, kc_bound=AS_BUILT_KC_BOUND, zp_margin=AS_BUILT_ZP_MARGIN
+        CALIBRATION_BUDGET,
+        kc_bound=AS_BUILT_KC_BOUND,
+        kc_swing_deg=AS_BUILT_KC_SWING_DEG,
+        zp_margin=AS_BUILT_ZP_MARGIN,
     ),
 }
 #: The tiny calibration budget of each model.
 TINY_CALIBRATION_BUDGETS: dict[str, Budget] = {
     "paper_2021": TINY_CALIBRATION_BUDGET,
     "as_built": dataclasses.replace(
-        TINY_CALIBRATION_BUDGET, kc_bound=AS_BUILT_KC_BOUND, zp_margin=AS_BUILT_ZP_MARGIN
+        TINY_CALIBRATION_BUDGET,
+        kc_bound=AS_BUILT_KC_BOUND,
+        kc_swing_deg=AS_BUILT_KC_SWING_DEG,
+        zp_margin=AS_BUILT_ZP_MARGIN,
     ),
 }
 

@@ -27,6 +27,9 @@ class Budget:
         floquet: linearize the closed loop's period map (Floquet multipliers).
         kc_bound: the gain search keeps each ``|K_c|`` at or below this, m/rad
             (``K_C_MAX``: 0.5, the paper model's).
+        kc_swing_deg: if set, each FDC's gain is also kept at or below its range over this
+            pitch swing, m/rad (deg; the within-wingbeat swing, which alone must not sweep the
+            command across the box).
         zp_margin: the zero-path search keeps each FDC this fraction of its range away from
             both ends of the box (0: the whole box, the paper model's), so that the loop has
             room both ways around it.
@@ -49,11 +52,15 @@ class Budget:
     trim_points: int
     floquet: bool
     kc_bound: float = 0.5
+    kc_swing_deg: float | None = None
     zp_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.kc_bound) and self.kc_bound > 0.0):
             raise ValueError(f"Budget.kc_bound {self.kc_bound!r} m/rad; valid: finite and > 0")
+        sw = self.kc_swing_deg
+        if sw is not None and not (math.isfinite(sw) and 0.0 < sw <= 180.0):
+            raise ValueError(f"Budget.kc_swing_deg {sw!r} deg; valid: (0, 180] or None")
         if not (math.isfinite(self.zp_margin) and 0.0 <= self.zp_margin < 0.5):
             raise ValueError(f"Budget.zp_margin {self.zp_margin!r}; valid: [0, 0.5)")
 

@@ -106,10 +106,18 @@ def _differential_evolution(objective, bounds, popsize, maxiter, seed, x0, on_ge
     return res, (history, history_x), time.perf_counter() - t0
 
 
-def gain_bounds(budget: Budget) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """(K_c,min, K_c,max) of the gain search, m/rad per FDC: +-``budget.kc_bound``."""
-    b = float(budget.kc_bound)
-    return (-b,) * 4, (b,) * 4
+def gain_bounds(
+    budget: Budget, params: AerobatParams | None = None
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(K_c,min, K_c,max) of the gain search, m/rad per FDC: +-``budget.kc_bound``, and with
+    ``budget.kc_swing_deg`` set, at most each FDC's range over that swing (the box of
+    ``params``, default the model's defaults)."""
+    b = np.full(4, float(budget.kc_bound))
+    if budget.kc_swing_deg is not None:
+        p = params or AerobatParams()
+        ranges = np.asarray(p.fdc_max) - np.asarray(p.fdc_min)
+        b = np.minimum(b, ranges / math.radians(budget.kc_swing_deg))
+    return tuple(float(-v) for v in b), tuple(float(v) for v in b)
 
 
 def hover_lift_ratio(fdc_lengths, params: AerobatParams) -> float:
@@ -187,8 +195,8 @@ def optimize_gains(
     x0=None,
     progress: Callable[[], None] = lambda: None,
 ) -> OptimizationResult:
-    """K_c in [-budget.kc_bound, budget.kc_bound] (default :data:`K_C_MIN`, :data:`K_C_MAX`)
-    minimizing eq. (9) over ``budget.kc_duration`` flights from
+    """K_c within :func:`gain_bounds` (default :data:`K_C_MIN`, :data:`K_C_MAX`) minimizing
+    eq. (9) over ``budget.kc_duration`` flights from
     the documented start, with the controller at CONTROL_DT, saturated to the box
     (differential evolution).
 
@@ -208,7 +216,7 @@ def optimize_gains(
         return eq9_cost(fl)
 
     obj = _BatchObjective(evaluate, progress)
-    kc_min, kc_max = gain_bounds(budget)
+    kc_min, kc_max = gain_bounds(budget, p)
     bounds = list(zip(kc_min, kc_max, strict=True))
     start = np.clip(np.zeros(4) if x0 is None else np.asarray(x0, dtype=float), kc_min, kc_max)
     iters = budget.kc_maxiter if maxiter is None else maxiter

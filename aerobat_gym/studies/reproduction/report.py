@@ -69,6 +69,12 @@ def _fmt(v: float | None, spec: str = ".2f", unit: str = "") -> str:
     return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:{spec}}{unit}"
 
 
+def _bounds(rep: Reproduction) -> str:
+    """The gain search's bounds, one number when all four agree."""
+    hi = gain_bounds(rep.budget, rep.params)[1]
+    return f"{hi[0]:g}" if len(set(hi)) == 1 else "[" + ", ".join(f"{v:.3g}" for v in hi) + "]"
+
+
 def side_by_side(rep: Reproduction) -> list[dict[str, str]]:
     """Rows of the paper-vs-ours table (quantity, paper, ours)."""
     cm, om = rep.closed_metrics, rep.open_metrics
@@ -88,7 +94,7 @@ def side_by_side(rep: Reproduction) -> list[dict[str, str]]:
         {
             "quantity": "K_c",
             "paper": "[0.42, -0.26, -0.38, -0.097] (units not stated)",
-            "ours": f"[{kc}] m/rad (bounds ±{rep.budget.kc_bound:g})",
+            "ours": f"[{kc}] m/rad (bounds ±{_bounds(rep)})",
         },
         {"quantity": "target pitch", "paper": "33°", "ours": f"{math.degrees(rep.pitch_ref):g}°"},
         {
@@ -190,7 +196,7 @@ def to_dict(rep: Reproduction) -> dict[str, Any]:
         "ours": {
             "l_ref_zp_mm": (rep.l_ref_zp * 1e3).tolist(),
             "K_c_m_per_rad": rep.K_c.tolist(),
-            "K_c_bounds_m_per_rad": [list(b) for b in gain_bounds(rep.budget)],
+            "K_c_bounds_m_per_rad": [list(b) for b in gain_bounds(rep.budget, rep.params)],
             "pitch_ref_deg": math.degrees(rep.pitch_ref),
             "control_dt_s": SHIPPED_CONTROL_DT,
             "transient_s": cm.transient_s,
