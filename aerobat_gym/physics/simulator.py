@@ -627,3 +627,55 @@ class Simulator:
                 raise ValueError("rotation must be a finite (3, 3) matrix")
             u, _, vt = np.linalg.svd(R)
             it.STATE.named(st).R_world_body = (u @ vt).ravel()
+
+    def set_mechanisms(
+        self, i: int, *, feather_angles=None, feather_rates=None, inflow_velocity=None,
+        inflow_mean_force=None, inflow_sum=None,
+    ) -> None:  # fmt: skip
+        """Overwrite the state of robot i's opt-in mechanisms (perturbation studies such as the
+        Floquet analysis, alongside :meth:`set_motion`); None leaves a part as it is.
+
+        Args:
+            feather_angles: (4,) the plates' feathering angles, rad (> 0: trailing edge up),
+                order humerus_left, radius_left, humerus_right, radius_right
+                (``integrate.PLATES``).
+            feather_rates: (4,) their rates, rad/s.
+            inflow_velocity: (3,) the induced velocity the wings see, body coordinates, m/s.
+            inflow_mean_force: (3,) the wings' aerodynamic force averaged over the last crank
+                revolution, body coordinates, N (momentum theory's input until the next
+                revolution closes).
+            inflow_sum: (3,) the integral of that force over the current revolution so far,
+                body coordinates, N s. The time into the revolution is not settable: it follows
+                the crank.
+
+        Raises:
+            ValueError: i out of range, a value of the wrong shape or not finite, or a
+                mechanism that is off for robot i (its state stays zero).
+        """
+        if not 0 <= i < self.num_robots:
+            raise ValueError(f"i = {i} is outside [0, {self.num_robots})")
+        kin = self._kin[i]
+        on = {
+            "feathering": kin[it.KIN.feather_on] != 0.0,
+            "inflow": kin[it.KIN.inflow_on] != 0.0,
+        }
+        named = it.STATE.named(self._state[i])
+        for value, field, mechanism in (
+            (feather_angles, "feather_angles", "feathering"),
+            (feather_rates, "feather_rates", "feathering"),
+            (inflow_velocity, "inflow_velocity", "inflow"),
+            (inflow_mean_force, "inflow_mean_force", "inflow"),
+            (inflow_sum, "inflow_sum", "inflow"),
+        ):
+            if value is None:
+                continue
+            if not on[mechanism]:
+                raise ValueError(
+                    f"{field} given for robot {i}, whose {mechanism} is off "
+                    f"(params.{mechanism}.enabled = False): its state stays zero"
+                )
+            a = np.asarray(value, dtype=float)
+            size = it.STATE.field(field).size
+            if a.shape != (size,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"{field} must be {size} finite values, got {value!r}")
+            setattr(named, field, a)
