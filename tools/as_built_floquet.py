@@ -174,6 +174,37 @@ def lateral_derivatives(p: AerobatParams, means: dict) -> dict:
     return out
 
 
+def roll_inertia(p: AerobatParams, means: dict, samples: int = 24) -> float:
+    """The robot's roll inertia about its CoM, kg m^2: the angular momentum of a roll at
+    0.1 rad/s (the wings carried along, body-frame x), averaged over the crank."""
+    sim = Simulator(p, num_robots=2)
+    out = []
+    for c in np.linspace(-math.pi, math.pi, samples, endpoint=False):
+        sim.reset(omega_body=[[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]], crank_angle=c,
+                  fdc_lengths=means["fdc"], pitch=means["pitch"], momentum_free=False)  # fmt: skip
+        H = sim.angular_momentum()
+        out.append((sim.rotation()[0].T @ (H[1] - H[0]))[0] / 0.1)
+    return float(np.mean(out))
+
+
+def roll_slip_roots(p: AerobatParams, der: dict, ixx: float) -> tuple[np.ndarray, np.ndarray]:
+    """Roots (1/s) of the roll-slip model m v' = Y_v v - m g phi, I phi'' = L_p phi' + L_v v
+    (phi the bank, left wing up; the lift, about the weight, tilts with it) with the held
+    body's derivatives (wings and body drag), and with L_v reversed."""
+    m, g = p.mass.total_mass, p.world.gravity
+    yv = der["Y_v_wings"] + der["Y_v_body"]
+    lp = der["L_p_wings"] + der["L_p_body"]
+    lv = der["L_v_wings"] + der["L_v_body"]
+    a = yv / m
+
+    def roots(lv_: float) -> np.ndarray:
+        # (I s^2 - L_p s)(s - a) + L_v g = 0
+        r = np.roots([ixx, -ixx * a - lp, lp * a, lv_ * g])
+        return r[np.argsort(-r.real)]
+
+    return roots(lv), roots(-lv)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("overrides", help="JSON object of AerobatParams.as_built() overrides")
@@ -243,7 +274,18 @@ def main() -> None:
             print(f"    {d['name']:<26} {d['rel'][0]:+.3f} {d['rel'][1]:+.3f}i")
         figures[block] = [[float(z.real), float(z.imag), float(abs(z))] for z in ev]
         figures[f"{block}_dominant"] = dom
-    # the lateral mode's eigenvector in physical ratios, and the derivatives that say why
+    # the lateral mode's eigenvector in physical ratios, per rad of body-x rotation
+    v = r.lateral_vectors[:, 0]
+    k = [layout.names[i] for i in r.lateral_index].index("rot_x")
+    v = v / v[k]
+    figures["lateral_vector_per_rot_x"] = {
+        layout.names[i]: [float(z.real), float(z.imag), _unit(layout.names[i]) + "/rad"]
+        for i, z in zip(r.lateral_index, v, strict=True)
+    }
+    print("  per rad of rot_x: " + ", ".join(
+        f"{layout.names[i]} {z.real:+.3g}" for i, z in zip(r.lateral_index, v, strict=True)
+        if abs(z) > 1e-2))  # fmt: skip
+    # and the derivatives that say why
     means = cycle_means(p, r.base_state, zp, kc, ref, control_dt)
     figures["cycle"] = {"pitch_deg": math.degrees(means["pitch"]),
                         "v_body": means["v_body"].tolist(), "fdc_mm": (means["fdc"] * 1e3).tolist(),
@@ -262,6 +304,18 @@ def main() -> None:
                 for v in ("p", "r", "v")
             )
         )
+    ixx = roll_inertia(p, means)
+    with_lv, reversed_lv = roll_slip_roots(p, der, ixx)
+    rate = math.log(abs(r.lateral[0])) / wingbeat_period(p)
+    figures["roll_slip"] = {"I_xx": ixx, "roots": [[z.real, z.imag] for z in with_lv],
+                            "roots_L_v_reversed": [[z.real, z.imag] for z in reversed_lv],
+                            "floquet_rate": rate}  # fmt: skip
+    print(
+        f"roll-slip model (I_xx = {ixx:.3e} kg m^2): largest root {with_lv[0].real:+.2f} 1/s "
+        f"(x{math.exp(with_lv[0].real * wingbeat_period(p)):.3f} a wingbeat) against the "
+        f"lateral multiplier's {rate:+.2f} 1/s; with L_v reversed {reversed_lv[0].real:+.2f} "
+        f"{reversed_lv[0].imag:+.2f}i 1/s"
+    )
     figures["wall"] = {"floquet": t_fq, "derivatives": time.time() - t1}
     print(json.dumps(figures, default=str))
 
