@@ -177,12 +177,12 @@ class FloquetResult:
     settle_s: float
     cycle_change: float
     saturated_fraction: float
-    state_names: tuple[str, ...] = STATE_NAMES
-    longitudinal_index: tuple[int, ...] = LONGITUDINAL
-    lateral_index: tuple[int, ...] = LATERAL
-    longitudinal_vectors: np.ndarray | None = None
-    lateral_vectors: np.ndarray | None = None
-    base_state: np.ndarray | None = None
+    state_names: tuple[str, ...]
+    longitudinal_index: tuple[int, ...]
+    lateral_index: tuple[int, ...]
+    longitudinal_vectors: np.ndarray
+    lateral_vectors: np.ndarray
+    base_state: np.ndarray
 
     @property
     def longitudinal_stable(self) -> bool:
