@@ -30,7 +30,7 @@ import dataclasses
 import itertools
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -137,6 +137,38 @@ def _finite(obj: Any, *names: str) -> None:
         )
 
 
+# ---------------------------------------------------------------------------------------------
+# The as-built robot's calibrated values, PROVISIONAL: the as-built calibration
+# (``python -m aerobat_gym.studies.calibration --model as_built``) that fixes them is recorded in
+# docs/calibration_as_built.md. They are the defaults of MassParams.balance, the
+# FeatheringParams stiffnesses and PitchControlParams' zero path and gains, so the default
+# robot (AerobatParams(), the v2 tasks) changes with them; the v1 robot
+# (AerobatParams.paper_2021()) writes out its own values and does not.
+
+#: System CoM ahead of the wing line, m [docs/calibration_as_built.md].
+AS_BUILT_BALANCE = 0.0
+#: Radius plate's feathering stiffness, N m/rad [docs/calibration_as_built.md].
+AS_BUILT_STIFFNESS_RADIUS = 0.09
+#: Humerus plate's stiffness, N m/rad: 1/20 of the radius plate's, the same Cauchy number at
+#: its speed and span (docs/feathering.md), as the calibration grid ties them.
+AS_BUILT_STIFFNESS_HUMERUS = (1.0 / 20.0) * AS_BUILT_STIFFNESS_RADIUS
+#: Zero-path FDC lengths l_ref,zp (L3b, L3c, L5a, L5b), m [docs/calibration_as_built.md].
+AS_BUILT_L_REF_ZP: tuple[float, float, float, float] = (
+    8.521892334970984e-3,
+    7.249847063105941e-3,
+    10.903617796140631e-3,
+    10.577126512646657e-3,
+)
+#: Eq. (8) gains K_c (L3b, L3c, L5a, L5b), m/rad, at 33 deg [docs/calibration_as_built.md].
+AS_BUILT_K_C: tuple[float, float, float, float] = (
+    0.012915561155408756,
+    0.0022001162887146284,
+    -0.007508020078075321,
+    -0.0032859153736173527,
+)
+# ---------------------------------------------------------------------------------------------
+
+
 # Kinetic sculpture (left wing; right wing is the mirror image y -> -y)   [docs/model.md §2]
 
 
@@ -231,20 +263,29 @@ MICRO_SERVO_V_MAX = 0.05  # ~1.5 g servo, 7-8.5 mm stroke in ~0.1-0.15 s; range 
 CRITICAL_BANDWIDTH_RATIO = math.sqrt(math.sqrt(2.0) - 1.0)
 
 
+def _servo_gains(bandwidth_hz: float) -> tuple[float, float]:
+    """(kp 1/s^2, kd 1/s) of a critically damped loop of -3 dB bandwidth ``bandwidth_hz``:
+    omega_n = 2 pi f_b / sqrt(sqrt(2) - 1), kp = omega_n^2, kd = 2 omega_n."""
+    wn = 2.0 * math.pi * bandwidth_hz / CRITICAL_BANDWIDTH_RATIO
+    return wn * wn, 2.0 * wn
+
+
+#: The micro servo's gains at MICRO_SERVO_BANDWIDTH_HZ, the default FDC loop.
+_MICRO_SERVO_KP, _MICRO_SERVO_KD = _servo_gains(MICRO_SERVO_BANDWIDTH_HZ)
+
+
 @dataclass(frozen=True)
 class FDCParams:
     """FDC length actuators: range (as multiples of nominal), PD gains [paper eq. 7] and rate
     limit.
 
-    Gains: critically damped, omega_n = sqrt(kp) = 200 rad/s, so a step settles to 2 % in about
-    5.8 / omega_n = 29 ms, inside docs/model.md §3's 20-50 ms [ours].
-
-    ``v_max``: the actuator's top speed, |l'| <= v_max, m/s; inf (default) is no limit. A
-    small low-power actuator is far slower than the default loop: the micro linear servo
-    class (about 1.5 g, 7-8.5 mm stroke, about 50 mm/s; docs/as_built_wing_sources.md §5) has a
-    small-signal bandwidth of about 5 Hz (2-10 Hz) and v_max about 0.05 m/s (0.02-0.1).
-    :meth:`micro_servo` gives those as overrides; docs/fdc_actuator.md has the model and its
-    tests.
+    Defaults: the micro linear servo class of the robot as built (about 1.5 g, 7-8.5 mm stroke,
+    about 50 mm/s; docs/as_built_wing_sources.md §5), a critically damped loop of 5 Hz
+    small-signal bandwidth (2-10 Hz) and top speed ``v_max`` 0.05 m/s (0.02-0.1), |l'| <= v_max;
+    :meth:`micro_servo` gives other servos as overrides, docs/fdc_actuator.md has the model and
+    its tests. The v1 robot (:meth:`AerobatParams.paper_2021`) has the fast loop of the first
+    model: omega_n = sqrt(kp) = 200 rad/s, critically damped (a step settles to 2 % in about
+    5.8 / omega_n = 29 ms, inside docs/model.md §3's 20-50 ms), and no rate limit (inf).
     """
 
     scale_min: tuple[float, float, float, float] = tuple(  # type: ignore[assignment]
@@ -253,12 +294,15 @@ class FDCParams:
     scale_max: tuple[float, float, float, float] = tuple(  # type: ignore[assignment]
         s[1] for s in VERIFIED_FDC_BOX_SCALE
     )
-    kp: float = 200.0**2  # Kp2, 1/s^2 [ours]
-    kd: float = 2.0 * 200.0  # Kd2, 1/s  (zeta = 1) [ours]
+    # Kp2, 1/s^2, and Kd2, 1/s (zeta = 1): the micro servo's 5 Hz loop (micro_servo)
+    # [docs/as_built_wing_sources.md §5]
+    kp: float = _MICRO_SERVO_KP
+    kd: float = _MICRO_SERVO_KD
     # False: both wings share 4 references (paper); True: 8 [docs/model.md §3]
     per_wing: bool = False
-    # rate limit |l'| <= v_max, m/s; inf: none (docs/fdc_actuator.md) [ours]
-    v_max: float = math.inf
+    # rate limit |l'| <= v_max, m/s, the micro servo's; inf: none (docs/fdc_actuator.md)
+    # [docs/as_built_wing_sources.md §5]
+    v_max: float = MICRO_SERVO_V_MAX
 
     def __post_init__(self) -> None:
         _positive(self, "kp", "kd")
@@ -318,8 +362,8 @@ class FDCParams:
             _is_number(bandwidth_hz) and 0 < bandwidth_hz <= 100,
             "FDCParams.micro_servo bandwidth_hz", bandwidth_hz, "(0, 100] Hz",
         )  # fmt: skip
-        wn = 2.0 * math.pi * bandwidth_hz / CRITICAL_BANDWIDTH_RATIO
-        return {"fdc.kp": wn * wn, "fdc.kd": 2.0 * wn, "fdc.v_max": float(v_max)}
+        kp, kd = _servo_gains(bandwidth_hz)
+        return {"fdc.kp": kp, "fdc.kd": kd, "fdc.v_max": float(v_max)}
 
 
 @dataclass(frozen=True)
@@ -354,7 +398,9 @@ class MassParams:
     ``balance`` is exact at every instant. It is realized by where the body (or a ballast) sits:
     the body CoM, the body-frame origin, lies ``-balance * total_mass / body_mass`` behind the
     wing line. The paper publishes no balance; pitch authority in hover is the balance times the
-    change of lift, so it is calibrated against the paper's flight (docs/calibration.md).
+    change of lift, so it is calibrated: on the robot as built (the default,
+    :data:`AS_BUILT_BALANCE`, docs/calibration_as_built.md) and on the paper's v1 robot against
+    the paper's flight (-22 mm, :meth:`AerobatParams.paper_2021`, docs/calibration.md).
     ``None`` leaves the KS plane where ``LinkageParams.offset_x`` puts it.
     """
 
@@ -372,8 +418,9 @@ class MassParams:
     radius_span: float = 130.0 * MM  # [docs/model.md §5]
     radius_com: float = 65.0 * MM  # CoM distance along the radius from the elbow [docs/model.md §5]
     plate_thickness: float = 0.5 * MM  # [docs/model.md §5]
-    # system CoM ahead of the wing line, m: calibrated, 22 mm behind it (docs/calibration.md)
-    balance: float | None = -22.0 * MM
+    # system CoM ahead of the wing line, m: the as-built calibration [docs/calibration_as_built.md]
+    # (the v1 robot's: 22 mm behind it, docs/calibration.md)
+    balance: float | None = AS_BUILT_BALANCE
 
     def __post_init__(self) -> None:
         _positive(self, *[f.name for f in dataclasses.fields(self) if f.name != "balance"])
@@ -440,6 +487,16 @@ class CouplingParams:
 COUPLING_MODELS = ("rigid", "spring")
 
 
+#: The plates as built, the defaults of :class:`AeroParams`; :meth:`AeroParams.as_built_overrides`
+#: returns them and gives their sources.
+_AS_BUILT_PLATES: dict[str, Any] = {
+    "aero.plate_chord_ahead": 0.0,
+    "aero.reverse_flow": "spar_led",
+    "aero.reverse_flow_loaded_fraction": 0.5,
+    "aero.profile_drag_coefficient": 0.037,
+}
+
+
 @dataclass(frozen=True)
 class AeroParams:
     """Quasi-steady blade-element aerodynamics [paper eq. 5, docs/model.md §7, §10].
@@ -460,16 +517,17 @@ class AeroParams:
 
     The plates as built (docs/wing_geometry.md): the membrane is attached along the bone at its
     leading edge and runs backward, free at the trailing edge [docs/as_built_wing_sources.md
-    §0, §1]. Three parameters describe it, each off by default (the centred, symmetric
-    plate):
+    §0, §1]. Three parameters describe it, each as built by default (the v1 robot,
+    :meth:`AerobatParams.paper_2021`, has the centred, symmetric plate without profile drag):
 
     * ``plate_chord_ahead``: where the bone sits along the chord, as the fraction of the chord
       from the leading edge (body +x, the nose) to the bone. 0.0: the bone at the leading edge,
-      the plate running backward over the chord (as built); 0.5: centred on the bone (the
-      default); 1.0: the bone at the trailing edge.
+      the plate running backward over the chord (as built, the default); 0.5: centred on the
+      bone (v1); 1.0: the bone at the trailing edge.
     * ``reverse_flow``: the plate's load when the chordwise flow comes from behind (meets the
-      trailing edge first). ``"symmetric"`` (default): a flat plate, the same both ways, with
-      Rayleigh's centre of pressure from the edge that meets the flow. ``"spar_led"``: a
+      trailing edge first). ``"symmetric"`` (v1): a flat plate, the same both ways, with
+      Rayleigh's centre of pressure from the edge that meets the flow. ``"spar_led"`` (the
+      default): a
       membrane held by a spar at its leading edge, whose free edge leads in flow from behind
       and luffs, so that only the part next to the spar is loaded: the fraction
       eta = 1 - (1 - ``reverse_flow_loaded_fraction``) 4 cos(alpha) / (4 + pi sin(alpha))
@@ -480,7 +538,7 @@ class AeroParams:
       skin friction ``friction_coefficient``, C_D0 along the chord on the plate area (it adds
       to C_F: 1/2 rho (C_F + C_D0) |u| u_c c_e ds).
 
-    :meth:`as_built_overrides` gives their plausible values, with sources.
+    :meth:`as_built_overrides` gives their plausible values (the defaults), with sources.
     """
 
     rho: float = 1.225  # air density, kg/m^3 [docs/model.md §7]
@@ -491,8 +549,9 @@ class AeroParams:
     humerus_plate_span: float = 50.0 * MM  # humerus plate along the bone, m [docs/model.md §5, §10]
     radius_plate_span: float = 0.12  # radius plate from the elbow, m [docs/model.md §10, lab 2020]
     # fraction of the plate chord ahead of the bone (the link line): 0 the bone at the leading
-    # edge (as built [docs/as_built_wing_sources.md §0]), 0.5 centred [ours, the lab's 2020 plates]
-    plate_chord_ahead: float = 0.5
+    # edge (as built [docs/as_built_wing_sources.md §0]), 0.5 centred [ours, the lab's 2020 plates,
+    # v1]
+    plate_chord_ahead: float = _AS_BUILT_PLATES["aero.plate_chord_ahead"]
     n_strips_proximal: int = 2  # humerus strips per wing [docs/model.md §7]
     n_strips_distal: int = 6  # radius strips per wing [docs/model.md §7]
     n_chordwise: int = 4  # elements per strip [ours: docs/aerodynamics.md]
@@ -506,15 +565,15 @@ class AeroParams:
     # at Re = 2.7e4 (4 m/s mean section speed, 0.1 m chord)
     friction_coefficient: float = 0.016
     coefficient_scale: float = 1.0  # multiplies C_N (domain randomization) [ours]
-    # load in chordwise flow from behind: "symmetric" flat plate or "spar_led" membrane (see the
-    # class docstring) [docs/as_built_wing_sources.md §1]
-    reverse_flow: str = "symmetric"
+    # load in chordwise flow from behind: "symmetric" flat plate (v1) or "spar_led" membrane
+    # (see the class docstring) [docs/as_built_wing_sources.md §1]
+    reverse_flow: str = _AS_BUILT_PLATES["aero.reverse_flow"]
     # spar_led only: loaded fraction of the chord at alpha -> 0 in flow from behind (1: none
     # luffs, the symmetric plate) [ours: 0.3-1, docs/as_built_wing_sources.md §1]
-    reverse_flow_loaded_fraction: float = 0.5
+    reverse_flow_loaded_fraction: float = _AS_BUILT_PLATES["aero.reverse_flow_loaded_fraction"]
     # profile drag of membrane and spars beyond C_F, along the chord [docs/as_built_wing_sources.md
-    # §3: C_D0 0.04-0.06 at Re ~ 3e4 in all]; 0: off
-    profile_drag_coefficient: float = 0.0
+    # §3: C_D0 0.04-0.06 at Re ~ 3e4 in all]; 0: off (v1)
+    profile_drag_coefficient: float = _AS_BUILT_PLATES["aero.profile_drag_coefficient"]
     enabled: bool = True  # switch for property tests
 
     @staticmethod
@@ -533,12 +592,7 @@ class AeroParams:
           C_F + C_D0 = 0.053, inside the 0.04-0.06 at Re ~ 3e4 of §3 (wings at Re 1-5e4:
           0.03-0.13, Withers 1981).
         """
-        return {
-            "aero.plate_chord_ahead": 0.0,
-            "aero.reverse_flow": "spar_led",
-            "aero.reverse_flow_loaded_fraction": 0.5,
-            "aero.profile_drag_coefficient": 0.037,
-        }
+        return dict(_AS_BUILT_PLATES)
 
     def __post_init__(self) -> None:
         _positive(
@@ -636,6 +690,23 @@ BODY_DRAG_PRESETS: dict[str, tuple[float, float]] = {
 }
 
 
+def _body_drag_areas(name: str, mass: MassParams, scale: float) -> dict[str, float]:
+    """The drag areas of :meth:`BodyDragParams.preset` (checked there), m^2."""
+    a, L = mass.body_radius, mass.body_length
+    cd_axial, cd_side = BODY_DRAG_PRESETS[name]
+    side_area = 2.0 * a * L if name == "blunt" else math.pi * a * L / 2.0
+    side = scale * cd_side * side_area
+    return {
+        "body_drag.cda_axial": scale * cd_axial * math.pi * a * a,
+        "body_drag.cda_y": side,
+        "body_drag.cda_z": side,
+    }
+
+
+#: The streamlined body of the default MassParams, the default body drag.
+_STREAMLINED_BODY = _body_drag_areas("streamlined", MassParams(), 1.0)
+
+
 @dataclass(frozen=True)
 class BodyDragParams:
     """Parasitic drag of the body, a cylinder of ``MassParams.body_radius`` and ``body_length``
@@ -652,7 +723,8 @@ class BodyDragParams:
     with u_perp,k = (u_y,k, u_z,k) at station k (the crossflow principle: axial and normal
     components act independently; equal y and z values make the drag axisymmetric). rho is
     ``AeroParams.rho``. The drag acts whatever ``AeroParams.enabled`` says (that switch is the
-    wings'). All CdA zero (the default) is the model without body drag, bit for bit.
+    wings'). The default is the streamlined preset of the default body (as built); all CdA zero
+    (the v1 robot, :meth:`AerobatParams.paper_2021`) is the model without body drag, bit for bit.
 
     Plausible values (docs/as_built_wing_sources.md §3), for the 50 mm x 200 mm body:
 
@@ -663,9 +735,11 @@ class BodyDragParams:
     ``p.replace(BodyDragParams.preset("blunt", p.mass))``.
     """
 
-    cda_axial: float = 0.0  # drag area along body x, m^2 [ours: off; docs/body_drag.md]
-    cda_y: float = 0.0  # side drag area, flow along body y, m^2 [ours: off]
-    cda_z: float = 0.0  # side drag area, flow along body z, m^2 [ours: off]
+    # drag areas along body x and of the side, flow along body y and z, m^2: the streamlined
+    # preset of the 50 mm x 200 mm body [docs/as_built_wing_sources.md §3, docs/body_drag.md]
+    cda_axial: float = _STREAMLINED_BODY["body_drag.cda_axial"]
+    cda_y: float = _STREAMLINED_BODY["body_drag.cda_y"]
+    cda_z: float = _STREAMLINED_BODY["body_drag.cda_z"]
     # side-drag stations along the body: the pitch-damping derivative is (1 - 1/n^2) of the
     # continuous body's, 98.4 % at 8 (docs/body_drag.md has the convergence) [ours]
     n_stations: int = 8
@@ -722,16 +796,7 @@ class BodyDragParams:
             scale,
             "a number in (0, 10]",
         )
-        m = mass or MassParams()
-        a, L = m.body_radius, m.body_length
-        cd_axial, cd_side = BODY_DRAG_PRESETS[name]
-        side_area = 2.0 * a * L if name == "blunt" else math.pi * a * L / 2.0
-        side = scale * cd_side * side_area
-        return {
-            "body_drag.cda_axial": scale * cd_axial * math.pi * a * a,
-            "body_drag.cda_y": side,
-            "body_drag.cda_z": side,
-        }
+        return _body_drag_areas(name, mass or MassParams(), scale)
 
 
 @dataclass(frozen=True)
@@ -742,7 +807,8 @@ class InflowParams:
     n = F / T; Glauert's form T = 2 rho A v |V - v n| gives v and the target -k v n; the
     induced velocity follows the target through a first-order lag of ``time_constant`` (the
     disk's apparent-mass lag, Pitt-Peters) and the wings' elements see it on top of the wind
-    (the body does not). Off by default; on with ``inflow.enabled = true``.
+    (the body does not). On by default (as built); off in the v1 robot
+    (:meth:`AerobatParams.paper_2021`).
     Numbers from docs/as_built_wing_sources.md §4:
 
     * ``span``: the disk is the wake cross-section normal to the mean force, pi b^2 / 4 of the
@@ -757,7 +823,7 @@ class InflowParams:
       0.045 s would pass at a third.
     """
 
-    enabled: bool = False
+    enabled: bool = True  # as built [docs/inflow.md]; v1: off
     span: float = 0.382  # full span of the disk, m [docs/as_built_wing_sources.md §4]
     induced_power_factor: float = 1.2  # k [docs/as_built_wing_sources.md §4]
     time_constant: float = 0.045  # s [docs/as_built_wing_sources.md §4]
@@ -802,21 +868,23 @@ class FeatheringParams:
     air, pi rho (c/2)^4 (1/8 + a^2) per unit span for a plate pitching about the point a
     semichords behind its mid-chord (Theodorsen), 9 pi rho c^4 / 128 about the leading edge.
     The aerodynamic damping comes from the elements themselves (the turning plate's velocity).
-    Off by default; on with ``feathering.enabled = true``. As the stiffness grows the twist
-    falls as 1/k, to the rigid plate.
+    On by default (as built); off in the v1 robot (:meth:`AerobatParams.paper_2021`, rigid
+    plates). As the stiffness grows the twist falls as 1/k, to the rigid plate.
 
-    * ``stiffness_radius`` 0.04 N m/rad (range 0.02-0.09): a mid-stroke twist of about 30 deg at
-      4 m/s on the radius plate (Cauchy number 0.4), inside the 0.01-0.2 N m/rad of a 50 um
-      skin at 30-100 kPa pretension [§2].
-    * ``stiffness_humerus`` 0.002 N m/rad (range 0.001-0.005): the same Cauchy number at the
-      humerus plate's speed and span [§2].
+    * ``stiffness_radius``: the as-built calibration's :data:`AS_BUILT_STIFFNESS_RADIUS`
+      (docs/calibration_as_built.md). The sources' estimate is 0.04 N m/rad (range 0.02-0.09):
+      a mid-stroke twist of about 30 deg at 4 m/s on the radius plate (Cauchy number 0.4),
+      inside the 0.01-0.2 N m/rad of a 50 um skin at 30-100 kPa pretension [§2].
+    * ``stiffness_humerus``: 1/20 of the radius plate's (:data:`AS_BUILT_STIFFNESS_HUMERUS`;
+      the estimate 0.002 N m/rad, range 0.001-0.005): the same Cauchy number at the humerus
+      plate's speed and span [§2].
     * ``damping_ratio`` 0.05 (range 0.02-0.1): structural damping of polymer membranes, on
       top of the aerodynamic damping [§2].
     """
 
-    enabled: bool = False
-    stiffness_humerus: float = 0.002  # N m/rad [docs/as_built_wing_sources.md §2]
-    stiffness_radius: float = 0.04  # N m/rad [docs/as_built_wing_sources.md §2]
+    enabled: bool = True  # as built [docs/feathering.md]; v1: rigid plates
+    stiffness_humerus: float = AS_BUILT_STIFFNESS_HUMERUS  # N m/rad [docs/calibration_as_built.md]
+    stiffness_radius: float = AS_BUILT_STIFFNESS_RADIUS  # N m/rad [docs/calibration_as_built.md]
     damping_ratio: float = 0.05  # 1 [docs/as_built_wing_sources.md §2]
 
     def __post_init__(self) -> None:
@@ -875,12 +943,17 @@ class SimParams:
 class PitchControlParams:
     """Shipped values of the paper's pitch controller (eq. 8) on this project's calibrated model.
 
-    Every value comes from ``python -m aerobat_gym.studies.reproduction --budget full --seed 0``
-    (about 2.5 min on 2 cores; its ``reproduction.json`` holds the full-precision numbers and
-    the search histories), on the default parameters, whose balance, body length and plate chord
-    are calibrated by ``python -m aerobat_gym.studies.calibration`` (docs/calibration.md).
-    docs/reproduction.md reports what these values do against the paper's targets. Changing
-    the model does not retune them: rerun the reproduction.
+    The defaults are the robot as built's: its zero path and gains come from the as-built
+    calibration (:data:`AS_BUILT_L_REF_ZP`, :data:`AS_BUILT_K_C`,
+    docs/calibration_as_built.md); the reference, its range, the eq. (9) scales and the control
+    period are the paper's task, shared by both robots. The v1 robot's values
+    (:data:`PAPER_2021_PITCH_CONTROL`, set by :meth:`AerobatParams.paper_2021`) come from
+    ``python -m aerobat_gym.studies.reproduction --budget full --seed 0`` (about 2.5 min on 2
+    cores; its ``reproduction.json`` holds the full-precision numbers and the search histories),
+    on that robot, whose balance, body length and plate chord are calibrated by
+    ``python -m aerobat_gym.studies.calibration`` (docs/calibration.md); docs/reproduction.md
+    reports what they do against the paper's targets. Changing the model does not retune
+    them: rerun the calibration or the reproduction.
 
     FDC order is (L3b, L3c, L5a, L5b); the paper's (l3b, l3c, l8b, l10b) map onto them
     [docs/model.md §3], but the paper's numbers do not transfer because its linkage differs.
@@ -894,32 +967,19 @@ class PitchControlParams:
         control_dt: sample time of the controller, s.
     """
 
-    # differential evolution over the verified box on the open-loop cost from the documented
-    # start, hover lift held within 15 % of the weight (reproduction "optimizations.zero_path";
-    # hover lift 0.853 of the weight) [ours]
-    l_ref_zp: tuple[float, float, float, float] = (
-        0.006386958844709299,
-        0.006616955466631515,
-        0.01284635585928433,
-        0.010964098028160278,
-    )
-    # eq. (9) minimized at 33 deg over 5 s flights (reproduction "optimizations.gains"; bounds
-    # +-0.5 m/rad, studies.reproduction.K_C_MAX). With them the FDC references sit on the box
-    # 85 % of the time in the limit cycle (docs/reproduction.md) [ours]
-    K_c: tuple[float, float, float, float] = (
-        0.21622568296429834,
-        -0.24457292428659455,
-        0.44893266047877556,
-        0.46822978542448535,
-    )
-    # the paper's target pitch, 33 deg [paper §3.2], held: wingbeat mean 32.0-32.1 deg over the
-    # last 2 s of a 5 s flight
+    # the as-built calibration's zero path [docs/calibration_as_built.md]
+    l_ref_zp: tuple[float, float, float, float] = AS_BUILT_L_REF_ZP
+    # the as-built calibration's gains [docs/calibration_as_built.md]
+    K_c: tuple[float, float, float, float] = AS_BUILT_K_C
+    # the paper's target pitch, 33 deg [paper §3.2]; v1 holds it at a wingbeat mean of
+    # 32.0-32.1 deg over the last 2 s of a 5 s flight
     pitch_ref: float = math.radians(33.0)
-    # held with K_c (within 3 deg over the last 2 s, limit cycle) in a 3 deg sweep from 0 to
-    # 60 deg: every reference from 30 to 60 deg (wingbeat means 0.1-1.8 deg below the reference:
-    # a proportional law leaves an offset, and these gains are searched at 33 deg). 27 deg
-    # settles too late (3.2 s, at 26.1 deg); below it the robot falls to a 10-20 deg state that
-    # oscillates from wingbeat to wingbeat (15 deg passes the hold window by chance) [ours]
+    # the references the v1 gains hold (within 3 deg over the last 2 s, limit cycle) in a 3 deg
+    # sweep from 0 to 60 deg: every reference from 30 to 60 deg (wingbeat means 0.1-1.8 deg
+    # below the reference: a proportional law leaves an offset, and these gains are searched at
+    # 33 deg). 27 deg settles too late (3.2 s, at 26.1 deg); below it the robot falls to a
+    # 10-20 deg state that oscillates from wingbeat to wingbeat (15 deg passes the hold window
+    # by chance) [ours]. The tasks of both versions draw their references from it.
     pitch_ref_range: tuple[float, float] = (math.radians(30.0), math.radians(60.0))
     # each term of eq. (9) costs 1 per second at its scale, w_i = 1 / scale_i^2 [ours; the paper
     # gives no weights]. The pitch scale is small (1 deg) because the paper's result is the
@@ -971,9 +1031,43 @@ class PitchControlParams:
         )
 
 
+#: The v1 robot's pitch controller, ``AerobatParams.paper_2021().pitch_control``: the shipped
+#: values of the reproduction (docs/reproduction.md) [ours].
+PAPER_2021_PITCH_CONTROL: dict[str, Any] = {
+    # differential evolution over the verified box on the open-loop cost from the documented
+    # start, hover lift held within 15 % of the weight (reproduction "optimizations.zero_path";
+    # hover lift 0.853 of the weight)
+    "pitch_control.l_ref_zp": (
+        0.006386958844709299,
+        0.006616955466631515,
+        0.01284635585928433,
+        0.010964098028160278,
+    ),
+    # eq. (9) minimized at 33 deg over 5 s flights (reproduction "optimizations.gains"; bounds
+    # +-0.5 m/rad, studies.reproduction.K_C_MAX). With them the FDC references sit on the box
+    # 85 % of the time in the limit cycle (docs/reproduction.md)
+    "pitch_control.K_c": (
+        0.21622568296429834,
+        -0.24457292428659455,
+        0.44893266047877556,
+        0.46822978542448535,
+    ),
+    # the task's, as the defaults (PitchControlParams)
+    "pitch_control.pitch_ref": math.radians(33.0),
+    "pitch_control.pitch_ref_range": (math.radians(30.0), math.radians(60.0)),
+    "pitch_control.eq9_scales": (2e-3, 10.0, math.radians(1.0)),
+    "pitch_control.control_dt": 0.02,
+}
+
+
 @dataclass(frozen=True)
 class AerobatParams:
-    """All parameters of the Aerobat model. See the module docstring for conventions."""
+    """All parameters of the Aerobat model. See the module docstring for conventions.
+
+    The defaults are the robot as built (:meth:`as_built`, the model of the v2 tasks), whose
+    calibrated values are provisional until docs/calibration_as_built.md; the paper's robot of
+    the v1 tasks is :meth:`paper_2021`. :data:`MODELS` names both.
+    """
 
     linkage: LinkageParams = field(default_factory=LinkageParams)
     fdc: FDCParams = field(default_factory=FDCParams)
@@ -1010,10 +1104,11 @@ class AerobatParams:
 
     @classmethod
     def lab_configuration(cls) -> AerobatParams:
-        """The lab's later robot as docs/model.md §2 and §7 give it: the forward-swept planform
+        """The lab's later robot as docs/model.md §2 and §7 give it, on the v1 robot
+        (:meth:`paper_2021`), where docs/model_choices.md studied it: the forward-swept planform
         and the KS plane 42 mm behind the body CoM (balance derived: +21 mm, CoM ahead of the
         wings). No FDC setting trims it (docs/model_choices.md); kept for comparison."""
-        return cls().replace(
+        return cls.paper_2021().replace(
             {"aero.planform": "lab", "linkage.offset_x": -42.0 * MM, "mass.balance": None}
         )
 
@@ -1022,15 +1117,21 @@ class AerobatParams:
         """The paper's robot as docs/reproduction.md reproduces it, the model of the v1 tasks:
         flat plates centred on their bones and the same in flow from either edge, no profile
         drag, rigid plates (no feathering), no inflow, no body drag, and the FDC loops of
-        eq. (7) at 200 rad/s with no rate limit, at a 2.5 ms step. Every value that the
-        as-built model (:meth:`as_built`) changes is written out here, so this preset stays
-        what it is whatever the defaults become."""
+        eq. (7) at 200 rad/s with no rate limit, at a 2.5 ms step, the balance of
+        docs/calibration.md (system CoM 22 mm behind the wing line) and the reproduction's
+        controller (:data:`PAPER_2021_PITCH_CONTROL`). Every value in which it differs from the
+        robot as built (the defaults) is written out here, the feathering stiffnesses too
+        (unused with rigid plates), so this preset stays what it is whatever the defaults
+        become (tests/data/paper_2021_params.json holds its values)."""
         return cls().replace(
             {
                 "aero.plate_chord_ahead": 0.5,
                 "aero.reverse_flow": "symmetric",
+                "aero.reverse_flow_loaded_fraction": 0.5,
                 "aero.profile_drag_coefficient": 0.0,
                 "feathering.enabled": False,
+                "feathering.stiffness_humerus": 0.002,
+                "feathering.stiffness_radius": 0.04,
                 "inflow.enabled": False,
                 "body_drag.cda_axial": 0.0,
                 "body_drag.cda_y": 0.0,
@@ -1038,28 +1139,24 @@ class AerobatParams:
                 "fdc.kp": 200.0**2,
                 "fdc.kd": 2.0 * 200.0,
                 "fdc.v_max": math.inf,
+                "mass.balance": -22.0 * MM,
+                "linkage.offset_x": None,
                 "sim.dt": 1.0 / 400.0,
+                **PAPER_2021_PITCH_CONTROL,
             }
         )
 
     @classmethod
     def as_built(cls, **overrides: Any) -> AerobatParams:
-        """The robot as built, every mechanism of docs/model_choices.md on: the plates behind
-        their bones with spar-led reverse flow and profile drag
+        """The robot as built, the defaults: every mechanism of docs/model_choices.md on: the
+        plates behind their bones with spar-led reverse flow and profile drag
         (:meth:`AeroParams.as_built_overrides`), passive feathering (:class:`FeatheringParams`),
         momentum-theory inflow (:class:`InflowParams`), a streamlined body's drag
-        (:meth:`BodyDragParams.preset`) and micro-servo FDCs (:meth:`FDCParams.micro_servo`).
-        ``overrides`` (dotted keys, as :meth:`replace`) are applied last."""
-        p = cls()
-        return p.replace(
-            {
-                **AeroParams.as_built_overrides(),
-                "feathering.enabled": True,
-                "inflow.enabled": True,
-                **BodyDragParams.preset("streamlined", p.mass),
-                **FDCParams.micro_servo(),
-            }
-        ).replace(dict(overrides))
+        (:meth:`BodyDragParams.preset`) and micro-servo FDCs (:meth:`FDCParams.micro_servo`),
+        with the as-built calibration's balance, feathering stiffness, zero path and gains
+        (provisional: the ``AS_BUILT_*`` constants, docs/calibration_as_built.md).
+        ``overrides`` (dotted keys, as :meth:`replace`) are applied to it."""
+        return cls().replace(dict(overrides))
 
     # derived values
     @property
@@ -1169,6 +1266,24 @@ class AerobatParams:
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-Python dict (YAML/JSON friendly)."""
         return dataclasses.asdict(self)
+
+
+#: The named models: the v1 tasks' robot (the paper's, :meth:`AerobatParams.paper_2021`) and
+#: the v2 tasks' (the robot as built, :meth:`AerobatParams.as_built`, the defaults).
+MODELS: dict[str, Callable[[], AerobatParams]] = {
+    "paper_2021": AerobatParams.paper_2021,
+    "as_built": AerobatParams.as_built,
+}
+
+
+def model_params(name: str) -> AerobatParams:
+    """The parameters of the named model (a key of :data:`MODELS`).
+
+    Raises:
+        ParameterError: an unknown name (the message names it and the valid ones).
+    """
+    _require(isinstance(name, str) and name in MODELS, "model", name, f"one of {sorted(MODELS)}")
+    return MODELS[name]()
 
 
 _SECTIONS: dict[str, type] = {

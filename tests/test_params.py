@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
+from pathlib import Path
 
 import pytest
 import yaml
 
+from aerobat_gym import params as params_module
 from aerobat_gym.params import (
     FDC_NAMES,
     VERIFIED_FDC_BOX_SCALE,
     AerobatParams,
     AeroParams,
+    BodyDragParams,
     CouplingParams,
     CrankParams,
     FDCParams,
@@ -338,3 +342,78 @@ def test_pitch_control_from_yaml(tmp_path) -> None:
     path.write_text("pitch_control:\n  control_dt: '0.02'\n")
     with pytest.raises(ParameterError, match=r"pitch_control\.control_dt = '0.02'"):
         AerobatParams.from_yaml(path)
+
+
+# the two robots: the default (as built, v2) and the paper's (v1)
+PAPER_2021_JSON = Path(__file__).resolve().parent / "data" / "paper_2021_params.json"
+
+
+def _flat(p: AerobatParams) -> dict[str, object]:
+    return {f"{sec}.{k}": v for sec, kv in p.to_dict().items() for k, v in kv.items()}
+
+
+def _decode(v: object) -> object:
+    """The JSON file's values as the parameters hold them (lists for tuples, 'inf' for inf)."""
+    if isinstance(v, str) and v in ("inf", "-inf"):
+        return float(v)
+    if isinstance(v, list):
+        return tuple(_decode(x) for x in v)
+    return v
+
+
+def test_paper_2021_is_frozen() -> None:
+    """The v1 robot is bit for bit the preset recorded before the defaults changed: every
+    field, with its type (an int for an int, a float for a float)."""
+    want = {k: _decode(v) for k, v in json.loads(PAPER_2021_JSON.read_text())["values"].items()}
+    got = _flat(AerobatParams.paper_2021())
+    assert set(got) == set(want), (
+        f"fields added {sorted(set(got) - set(want))}, removed {sorted(set(want) - set(got))}"
+    )
+    diff = [
+        f"{k}: {got[k]!r} (recorded {want[k]!r})"
+        for k in sorted(want)
+        if got[k] != want[k] or type(got[k]) is not type(want[k])
+    ]
+    assert not diff, "AerobatParams.paper_2021() changed:\n" + "\n".join(diff)
+
+
+def test_the_defaults_are_the_robot_as_built() -> None:
+    p = AerobatParams()
+    assert p == AerobatParams.as_built()
+    # each mechanism's values come from its documented source
+    assert p == p.replace(AeroParams.as_built_overrides())
+    assert p == p.replace(BodyDragParams.preset("streamlined", p.mass))
+    assert p == p.replace(FDCParams.micro_servo())
+    assert p.feathering.enabled and p.inflow.enabled and p.body_drag.enabled
+    # the calibrated values are the one block of constants
+    assert p.mass.balance == params_module.AS_BUILT_BALANCE
+    assert p.feathering.stiffness_radius == params_module.AS_BUILT_STIFFNESS_RADIUS
+    assert p.feathering.stiffness_humerus == pytest.approx(
+        params_module.AS_BUILT_STIFFNESS_RADIUS / 20.0, rel=1e-12
+    )  # the calibration grid's tie
+    assert p.pitch_control.l_ref_zp == params_module.AS_BUILT_L_REF_ZP
+    assert p.pitch_control.K_c == params_module.AS_BUILT_K_C
+    # overrides apply on top of it
+    q = AerobatParams.as_built(**{"mass.balance": -0.01, "inflow.enabled": False})
+    assert q == p.replace({"mass.balance": -0.01, "inflow.enabled": False})
+    # the v1 robot differs from it in each mechanism and in the calibration
+    v1 = AerobatParams.paper_2021()
+    differ = {k for k, v in _flat(v1).items() if _flat(p)[k] != v}
+    assert {
+        "aero.plate_chord_ahead", "aero.reverse_flow", "aero.profile_drag_coefficient",
+        "feathering.enabled", "inflow.enabled", "body_drag.cda_axial", "fdc.kp", "fdc.v_max",
+        "pitch_control.l_ref_zp", "pitch_control.K_c",
+    } <= differ  # fmt: skip
+    assert differ <= set(_flat(p)) - {"crank.freq_hz", "world.gravity", "mass.body_mass"}
+
+
+def test_models_name_both_robots() -> None:
+    assert params_module.model_params("paper_2021") == AerobatParams.paper_2021()
+    assert params_module.model_params("as_built") == AerobatParams()
+    assert set(params_module.MODELS) == {"paper_2021", "as_built"}
+    with pytest.raises(
+        ParameterError, match=r"model = 'v2' is invalid; valid: one of \['as_built', 'paper_2021'\]"
+    ):
+        params_module.model_params("v2")
+    with pytest.raises(ParameterError, match=r"model = None"):
+        params_module.model_params(None)  # type: ignore[arg-type]
