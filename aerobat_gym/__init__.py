@@ -21,19 +21,27 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: Registered ids: (class name stem, max_episode_steps at the default 50 Hz).
-ENV_IDS: dict[str, tuple[str, int]] = {
-    "Aerobat/PitchHold-v1": ("PitchHold", 250),  # 5 s
-    "Aerobat/PitchTrack-v1": ("PitchTrack", 500),  # 10 s
-    "Aerobat/GustRejection-v1": ("GustRejection", 500),  # 10 s
-    "Aerobat/AttitudeHold-v1": ("AttitudeHold", 250),  # 5 s
+#: Registered ids: (class name stem, max_episode_steps at the default 50 Hz, model). The model
+#: is a key of ``aerobat_gym.params.MODELS``, passed to the env as its ``model`` argument: v1
+#: runs the paper's robot (``AerobatParams.paper_2021()``), v2 the robot as built (the
+#: parameters' defaults, ``AerobatParams.as_built()``); ``params=`` overrides either.
+ENV_IDS: dict[str, tuple[str, int, str]] = {
+    "Aerobat/PitchHold-v1": ("PitchHold", 250, "paper_2021"),  # 5 s
+    "Aerobat/PitchTrack-v1": ("PitchTrack", 500, "paper_2021"),  # 10 s
+    "Aerobat/GustRejection-v1": ("GustRejection", 500, "paper_2021"),  # 10 s
+    "Aerobat/AttitudeHold-v1": ("AttitudeHold", 250, "paper_2021"),  # 5 s
+    "Aerobat/PitchHold-v2": ("PitchHold", 250, "as_built"),
+    "Aerobat/PitchTrack-v2": ("PitchTrack", 500, "as_built"),
+    "Aerobat/GustRejection-v2": ("GustRejection", 500, "as_built"),
+    "Aerobat/AttitudeHold-v2": ("AttitudeHold", 250, "as_built"),
 }
 
-for _id, (_stem, _steps) in ENV_IDS.items():
+for _id, (_stem, _steps, _model) in ENV_IDS.items():
     if _id not in registry:
         register(
             id=_id,
             entry_point=f"aerobat_gym.envs:{_stem}Env",
             vector_entry_point=f"aerobat_gym.envs:{_stem}VectorEnv",
             max_episode_steps=_steps,
+            kwargs={"model": _model},
         )

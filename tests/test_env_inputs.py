@@ -243,13 +243,13 @@ def test_gusts_of_one_control_period_blow() -> None:
 def test_each_registered_id_has_its_preset() -> None:
     import gymnasium.envs.registration as reg
 
-    for env_id, (stem, steps) in aerobat_gym.ENV_IDS.items():
+    for env_id, (stem, steps, _) in aerobat_gym.ENV_IDS.items():
         preset = TASKS[stem]
         cls = getattr(base, f"{stem}Env")
         assert cls.preset is preset and preset.name == stem
         assert preset.max_episode_steps == steps == reg.registry[env_id].max_episode_steps
         assert gym.make(env_id).unwrapped.task == preset  # no arguments: the preset itself
-    assert set(TASKS) == {stem for stem, _ in aerobat_gym.ENV_IDS.values()}
+    assert set(TASKS) == {stem for stem, _, _ in aerobat_gym.ENV_IDS.values()}
     with pytest.raises(TypeError):
         TASKS["PitchHold"] = PITCH_HOLD  # type: ignore[index]
 

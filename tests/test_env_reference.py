@@ -70,7 +70,10 @@ def test_the_recording_covers_every_case_and_every_registered_id() -> None:
 
     assert CASES == sorted(record_env.CASES)
     ids = {json.loads(str(DATA[f"{c}/spec"]))["id"] for c in CASES}
-    assert ids == set(aerobat_gym.ENV_IDS)
+    # every v1 id: the v2 ids run the as-built calibration, provisional until
+    # docs/calibration_as_built.md, so their trajectories are not recorded yet
+    v1 = {i for i, (_, _, model) in aerobat_gym.ENV_IDS.items() if model == "paper_2021"}
+    assert ids == v1 and all(i.endswith("-v1") for i in v1)
     reasons = set()
     for c in CASES:
         r, has = DATA[f"{c}/info/termination_reason"], DATA[f"{c}/has/termination_reason"]

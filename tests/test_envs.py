@@ -72,12 +72,96 @@ def test_make_in_a_fresh_process() -> None:
 
 def test_registration_keeps_version_and_time_limits() -> None:
     assert aerobat_gym.__version__ == "0.1.0"
-    for env_id, (_, steps) in aerobat_gym.ENV_IDS.items():
+    for env_id, (_, steps, _) in aerobat_gym.ENV_IDS.items():
         spec = gym.spec(env_id)
         assert spec.max_episode_steps == steps
         env = gym.make(env_id)
         assert env.unwrapped.max_episode_steps == steps  # episode_seconds x control_hz
         env.close()
+
+
+# the models: v1 on the paper's robot, v2 on the robot as built
+@pytest.mark.parametrize("env_id", IDS)
+def test_each_id_runs_its_model_single_and_vector(env_id: str) -> None:
+    from aerobat_gym.params import model_params
+
+    _, _, model = aerobat_gym.ENV_IDS[env_id]
+    assert model == ("paper_2021" if env_id.endswith("-v1") else "as_built")
+    assert gym.spec(env_id).kwargs == {"model": model}
+    env = gym.make(env_id)
+    task = env.unwrapped.task
+    want = model_params(model).replace({"fdc.per_wing": task.per_wing})
+    assert env.unwrapped.model == model and env.unwrapped.sim.params == want
+    env.close()
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    assert vec.unwrapped.model == model and vec.unwrapped.sim.params == want
+    vec.close()
+
+
+def test_v2_is_the_default_robot_and_v1_the_paper_preset() -> None:
+    from aerobat_gym.params import AerobatParams
+
+    v1 = gym.make("Aerobat/PitchHold-v1").unwrapped.sim.params
+    v2 = gym.make("Aerobat/PitchHold-v2").unwrapped.sim.params
+    assert v1 == AerobatParams.paper_2021() and v2 == AerobatParams() != v1
+    # the classes default to the v1 robot
+    assert AerobatEnv().model == "paper_2021"
+    assert AerobatEnv().sim.params == AerobatParams.paper_2021()
+
+
+def test_params_override_the_model_and_name_it() -> None:
+    from aerobat_gym.params import AerobatParams
+
+    v1_robot = gym.make("Aerobat/PitchHold-v2", params=AerobatParams.paper_2021())
+    assert v1_robot.unwrapped.model == "paper_2021"
+    assert v1_robot.unwrapped.sim.params == AerobatParams.paper_2021()
+    built = gym.make("Aerobat/PitchHold-v1", params=AerobatParams.as_built())
+    assert built.unwrapped.model == "as_built"
+    odd = AerobatParams().replace({"crank.freq_hz": 9.0})
+    custom = gym.make("Aerobat/PitchHold-v2", params=odd)
+    assert custom.unwrapped.model == "custom" and custom.unwrapped.sim.params == odd
+
+
+@pytest.mark.parametrize("bad", ["v2", "as-built", "", 2, None])
+def test_an_unknown_model_is_refused_naming_the_valid_ones(bad) -> None:
+    if bad is None:  # None is the classes' default model, not an error
+        assert AerobatEnv(model=None).model == "paper_2021"
+        return
+    with pytest.raises(ValueError, match=r"model = .* valid: one of \['as_built', 'paper_2021'\]"):
+        gym.make("Aerobat/PitchHold-v2", model=bad)
+    with pytest.raises(ValueError, match=r"valid: one of \['as_built', 'paper_2021'\]"):
+        gym.make_vec("Aerobat/PitchHold-v2", num_envs=2, vectorization_mode="vector_entry_point",
+                     model=bad)  # fmt: skip
+
+
+@pytest.mark.parametrize("env_id", [i for i in IDS if i.endswith("-v2")])
+def test_v2_random_rollout_is_finite_in_its_box_and_ends_with_a_reason(env_id: str) -> None:
+    """The FDC box, the action map, the observation bounds and the termination on the robot as
+    built: random actions for 150 control steps, resets included."""
+    env = gym.make(env_id)
+    base = env.unwrapped
+    p = base.sim.params
+    reps = p.num_fdc_refs // 4
+    assert env.action_space.shape == (p.num_fdc_refs,)
+    # the box is the verified one, the start at the zero path inside it
+    assert np.array_equal(base._batch.fdc_lo, np.tile(p.fdc_min, reps))
+    assert np.array_equal(base._batch.fdc_hi, np.tile(p.fdc_max, reps))
+    assert np.all(np.abs(base._batch.initial_action) <= 1.0)
+    reasons = []
+    for obs, *rest in rollout(env, 150, seed=7):
+        assert obs.dtype == np.float32 and np.all(np.isfinite(obs))
+        assert env.observation_space.contains(obs)
+        if len(rest) == 4:
+            reward, terminated, truncated, info = rest
+            assert math.isfinite(reward) and not truncated
+            if terminated:
+                reasons.append(info["termination_reason"])
+            else:
+                assert info["termination_reason"] == ""
+    # random actions end episodes within the 150 steps, each with its reason
+    known = {"pitch_error", "flipped", "roll_error", "position_box"}
+    assert reasons and all(r in known or r.startswith("diverged: ") for r in reasons), reasons
+    env.close()
 
 
 # API checkers: no warnings at all
@@ -96,12 +180,14 @@ def test_gymnasium_check_env(env_id: str) -> None:
     headless = importlib.util.find_spec("viser") is None and display_problem() is not None
     # garbage of earlier tests (a file they left open) is collected now, so that its
     # ResourceWarning is not counted as check_env's
+    # made before the check: gymnasium's notice that a v1 id has a newer version is make's,
+    # not check_env's
+    frames = gym.make(env_id, render_mode="rgb_array") if headless else None
     gc.collect()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=headless)
-        if headless:
-            frames = gym.make(env_id, render_mode="rgb_array")
+        if frames is not None:
             frames.reset(seed=0)
             env_render_passive_checker(frames.unwrapped)
             frames.close()

@@ -1,7 +1,9 @@
 """The Gymnasium adapter: Aerobat tasks as ``gymnasium.Env`` and ``gymnasium.vector.VectorEnv``.
 
-Registered ids (``aerobat_gym/__init__.py``): ``Aerobat/PitchHold-v1``, ``Aerobat/PitchTrack-v1``,
-``Aerobat/GustRejection-v1``, ``Aerobat/AttitudeHold-v1``. This layer knows nothing of any
+Registered ids (``aerobat_gym/__init__.py``): ``Aerobat/PitchHold``, ``Aerobat/PitchTrack``,
+``Aerobat/GustRejection``, ``Aerobat/AttitudeHold``, each as ``-v1`` (the paper's robot,
+``AerobatParams.paper_2021()``) and ``-v2`` (the robot as built, the parameters' defaults).
+This layer knows nothing of any
 learning library (checked by tests/test_layering.py); the SB3 adapter lives in ``agents/``.
 """
 

@@ -18,7 +18,7 @@ from gymnasium.error import ResetNeeded
 from aerobat_gym.envs.config import TaskConfig, number
 from aerobat_gym.envs.core import AerobatBatch, TaskArrays
 from aerobat_gym.envs.tasks import TASKS, configure
-from aerobat_gym.params import AerobatParams
+from aerobat_gym.params import MODELS, AerobatParams, model_params
 from aerobat_gym.physics.simulator import NamedArrays
 
 if TYPE_CHECKING:  # matplotlib and viser load only when a frame is drawn
@@ -27,6 +27,34 @@ if TYPE_CHECKING:  # matplotlib and viser load only when a frame is drawn
 
 #: Largest frame side, pixels.
 MAX_RENDER_SIDE = 8192
+
+#: The model (a key of :data:`aerobat_gym.params.MODELS`) of an env built without ``model``
+#: or ``params``: the v1 tasks' robot, ``AerobatParams.paper_2021()``. The registered ids name
+#: their own (``aerobat_gym.ENV_IDS``: v1 ``"paper_2021"``, v2 ``"as_built"``).
+DEFAULT_MODEL = "paper_2021"
+#: :attr:`AerobatEnv.model` of an env whose ``params`` are none of the named models.
+CUSTOM_MODEL = "custom"
+
+
+def resolve_model(model: Any, params: Any) -> tuple[str, AerobatParams]:
+    """(name, parameters) of the model an env runs: ``params`` if given (named after the model
+    it equals, else :data:`CUSTOM_MODEL`), else the named ``model`` (default
+    :data:`DEFAULT_MODEL`).
+
+    Raises:
+        TypeError: ``params`` is not an :class:`~aerobat_gym.params.AerobatParams`.
+        ValueError: ``model`` is not a key of :data:`~aerobat_gym.params.MODELS` (the
+            message names the valid ones).
+    """
+    named = model_params(DEFAULT_MODEL if model is None else model)
+    if params is None:
+        return (DEFAULT_MODEL if model is None else model), named
+    if not isinstance(params, AerobatParams):
+        raise TypeError(f"params must be an AerobatParams, got {type(params).__name__}")
+    if params == named:
+        return (DEFAULT_MODEL if model is None else model), params
+    name = next((n for n, make in MODELS.items() if make() == params), CUSTOM_MODEL)
+    return name, params
 
 
 class NamedData(NamedTuple):
@@ -216,8 +244,14 @@ class AerobatEnv(gym.Env):
     - ``reward_weights``: :class:`~aerobat_gym.envs.config.RewardWeights` or mapping.
     - ``reference_steps``, ``gusts``: task features (see the task classes); gusts may not be
       shorter than the control period.
-    - ``params``: :class:`~aerobat_gym.params.AerobatParams` of the model (default
-      :meth:`~aerobat_gym.params.AerobatParams.paper_2021`, the model of the v1 tasks).
+    - ``model``: the named model (:data:`aerobat_gym.params.MODELS`): ``"paper_2021"`` (the
+      default of the classes and the v1 ids, :meth:`~aerobat_gym.params.AerobatParams.paper_2021`)
+      or ``"as_built"`` (the v2 ids, :meth:`~aerobat_gym.params.AerobatParams.as_built`, the
+      parameters' defaults); anything else is a ``ValueError`` naming the valid ones.
+    - ``params``: :class:`~aerobat_gym.params.AerobatParams` of the model; given, it replaces
+      ``model``'s (``gym.make("Aerobat/PitchHold-v2", params=AerobatParams.paper_2021())`` runs
+      the v2 task on the v1 robot). ``env.unwrapped.model`` names the model run: the named
+      model's name, or ``"custom"`` for parameters that are none of them.
 
     Numbers are numbers: a bool or a string is refused, as is a value outside its range
     (``ValueError`` or ``TypeError`` naming the argument, the value and the valid range). An
@@ -229,9 +263,14 @@ class AerobatEnv(gym.Env):
     ``{"pitch_ref": rad}`` fixes the (initial) pitch reference, a number in [-pi, pi].
 
     ## Version History
+    - v2: the robot as built (``model="as_built"``, the parameters' defaults: plates behind
+      the bones, passive feathering, inflow, body drag, micro-servo FDCs), with the as-built
+      calibration's balance, feathering stiffness, zero path and gains (provisional until
+      docs/calibration_as_built.md); the task otherwise as v1 (reference, ranges, limits,
+      rewards, the start from the task's initial-state spread, episode length).
     - v1: the fixed flight physics (normal-force aerodynamics, calibrated balance, rigid
-      coupling, unfolded pitch): reference 33 deg (the paper's), eq. (9) scales of the
-      reproduction, position box +-300 m.
+      coupling, unfolded pitch) on the paper's robot (``model="paper_2021"``): reference 33 deg
+      (the paper's), eq. (9) scales of the reproduction, position box +-300 m.
     - v0: the first model, which somersaulted open loop (reference 70 deg); removed.
     """
 
@@ -247,7 +286,7 @@ class AerobatEnv(gym.Env):
         viewer_port: int | None = None,
         **task_kwargs: Any,
     ) -> None:
-        task, params = self.build_task(**task_kwargs)
+        task, params, model = self.build_task(**task_kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode = {render_mode!r}; valid: {self.metadata['render_modes']} or None"
@@ -269,6 +308,9 @@ class AerobatEnv(gym.Env):
 
             self._human = human_backend()
         self.task = task
+        #: The model this env runs (:func:`resolve_model`): ``"paper_2021"``, ``"as_built"`` or
+        #: ``"custom"``.
+        self.model = model
         self._batch = AerobatBatch(task, num_robots=1, params=params, parallel=False)
         b = self._batch
         self.action_space = spaces.Box(-1.0, 1.0, shape=(b.num_refs,), dtype=np.float32)
@@ -281,14 +323,18 @@ class AerobatEnv(gym.Env):
 
     @classmethod
     def build_task(
-        cls, *, params: AerobatParams | None = None, **task_kwargs: Any
-    ) -> tuple[TaskConfig, AerobatParams]:
+        cls,
+        *,
+        model: str | None = None,
+        params: AerobatParams | None = None,
+        **task_kwargs: Any,
+    ) -> tuple[TaskConfig, AerobatParams, str]:
         """The :class:`TaskConfig` (this class' preset with ``task_kwargs`` applied by
-        :func:`~aerobat_gym.envs.tasks.configure`) and the parameters for these constructor
-        arguments (see the class docstring's Arguments)."""
-        if params is not None and not isinstance(params, AerobatParams):
-            raise TypeError(f"params must be an AerobatParams, got {type(params).__name__}")
-        return configure(cls.preset, **task_kwargs), params or AerobatParams.paper_2021()
+        :func:`~aerobat_gym.envs.tasks.configure`), the parameters and the model's name
+        (:func:`resolve_model`) for these constructor arguments (see the class docstring's
+        Arguments)."""
+        name, p = resolve_model(model, params)
+        return configure(cls.preset, **task_kwargs), p, name
 
     # properties
     @property
@@ -377,7 +423,8 @@ class AerobatEnv(gym.Env):
 
 
 class PitchHoldEnv(AerobatEnv):
-    """``Aerobat/PitchHold-v1``: hold the pitch reference from randomized initial conditions.
+    """``Aerobat/PitchHold-v1`` and ``-v2``: hold the pitch reference from randomized initial
+    conditions.
 
     ## Description
     The base task (:class:`AerobatEnv`): a flapping Aerobat in free flight must bring its pitch
@@ -410,13 +457,14 @@ class PitchHoldEnv(AerobatEnv):
     As :class:`AerobatEnv`.
 
     ## Version History
+    - v2: the robot as built, the task as v1 (see :class:`AerobatEnv`).
     - v1: the fixed flight physics, the paper's 33 deg (see :class:`AerobatEnv`).
     - v0: the first model (70 deg); removed.
     """
 
 
 class PitchTrackEnv(AerobatEnv):
-    """``Aerobat/PitchTrack-v1``: follow a pitch reference that steps at random times.
+    """``Aerobat/PitchTrack-v1`` and ``-v2``: follow a pitch reference that steps at random times.
 
     ## Description
     As PitchHold, but the reference starts uniform in [30, 60] deg and, after hold times
@@ -449,6 +497,7 @@ class PitchTrackEnv(AerobatEnv):
     ``pitch_ref_range_deg`` (default (30, 60)).
 
     ## Version History
+    - v2: the robot as built, the task as v1 (see :class:`AerobatEnv`).
     - v1: the fixed flight physics; references in [30, 60] deg.
     - v0: the first model (references 70-72.5 deg); removed.
     """
@@ -457,7 +506,7 @@ class PitchTrackEnv(AerobatEnv):
 
 
 class GustRejectionEnv(AerobatEnv):
-    """``Aerobat/GustRejection-v1``: hold pitch through random 1-cosine gusts.
+    """``Aerobat/GustRejection-v1`` and ``-v2``: hold pitch through random 1-cosine gusts.
 
     ## Description
     As PitchHold, with discrete gusts (:class:`~aerobat_gym.envs.config.GustModel`): after
@@ -489,6 +538,7 @@ class GustRejectionEnv(AerobatEnv):
     mapping of its fields.
 
     ## Version History
+    - v2: the robot as built, the task as v1 (see :class:`AerobatEnv`).
     - v1: the fixed flight physics; gusts of 1-3 m/s (were 0.5-2).
     - v0: the first model; removed.
     """
@@ -497,7 +547,8 @@ class GustRejectionEnv(AerobatEnv):
 
 
 class AttitudeHoldEnv(AerobatEnv):
-    """``Aerobat/AttitudeHold-v1``: hold pitch and roll with eight per-wing FDC references.
+    """``Aerobat/AttitudeHold-v1`` and ``-v2``: hold pitch and roll with eight per-wing FDC
+    references.
 
     ## Description
     Per-wing mode (``fdc.per_wing``): each wing gets its own four FDC references, so the
@@ -528,6 +579,7 @@ class AttitudeHoldEnv(AerobatEnv):
     As :class:`AerobatEnv` (``roll_ref_deg`` sets the roll reference, default 0).
 
     ## Version History
+    - v2: the robot as built, the task as v1 (see :class:`AerobatEnv`).
     - v1: the fixed flight physics (in the paper's limit cycle an uncontrolled lateral mode
       grows by 5.5 % per wingbeat, docs/reproduction.md: the per-wing FDCs must hold it).
     - v0: the first model; removed.

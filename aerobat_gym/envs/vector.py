@@ -93,9 +93,11 @@ class AerobatVectorEnv(VectorEnv):
         parallel: bool | None = None,
         **task_kwargs: Any,
     ) -> None:
-        task, params = self.single_env_class.build_task(**task_kwargs)
+        task, params, model = self.single_env_class.build_task(**task_kwargs)
         self.num_envs = int(num_envs)
         self.task = task
+        #: The model the rows run (:func:`~aerobat_gym.envs.base.resolve_model`).
+        self.model = model
         self._batch = AerobatBatch(task, num_robots=self.num_envs, params=params, parallel=parallel)
         b = self._batch
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(b.num_refs,), dtype=np.float32)
