@@ -42,7 +42,8 @@ class BaselinePolicy:
         obs_names: the env's observation names (``env.unwrapped.obs_names``).
         fdc_min: (4,) the lower corner of the env's action box, m (``env.unwrapped.sim``).
         fdc_max: (4,) its upper corner, m.
-        controller: eq. (8) values (default: the shipped ones, ``AerobatParams.pitch_control``).
+        controller: eq. (8) values (default: the shipped ones of the default robot,
+            ``AerobatParams().pitch_control``; :meth:`for_env` takes the env's).
         k_roll: roll gain on L5a for per-wing envs, m/rad.
     """
 
@@ -68,8 +69,11 @@ class BaselinePolicy:
 
     @classmethod
     def for_env(cls, env, **kwargs) -> BaselinePolicy:
-        """The baseline for a (possibly wrapped) Aerobat env."""
+        """The baseline for a (possibly wrapped) Aerobat env, with the shipped values of the
+        env's robot (``params.pitch_control``: v1's on a v1 task, the as-built calibration's on
+        v2) unless ``controller`` is given."""
         base = env.unwrapped
+        kwargs.setdefault("controller", shipped_pitch_controller(base.sim.params))
         return cls(base.obs_names, base.sim.fdc_min, base.sim.fdc_max, **kwargs)
 
     def _to_action(self, l_ref: np.ndarray) -> np.ndarray:

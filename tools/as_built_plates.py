@@ -4,7 +4,8 @@
 
 For today's plates (centred on the bone, symmetric), the plates behind their bones (the bone at
 the leading edge, symmetric) and the plates as built (``AeroParams.as_built_overrides``: bone at
-the leading edge, spar-led in flow from behind, profile drag), each at the default balance:
+the leading edge, spar-led in flow from behind, profile drag), each on the v1 robot
+(``AerobatParams.paper_2021()``) at its balance:
 
 - hover, body held level, every FDC nominal: cycle-mean lift, nose-up moment about the system
   CoM, moment / lift, and the pitch damping dM_y/dq (body-y moment per body-y rate, central
@@ -32,7 +33,7 @@ Q = 0.5  # rad/s, pitch-rate step of the damping derivative
 
 
 def configurations() -> dict[str, AerobatParams]:
-    p = AerobatParams()
+    p = AerobatParams.paper_2021()
     return {
         "today (centred, symmetric)": p,
         "bone at the leading edge (symmetric)": p.replace({"aero.plate_chord_ahead": 0.0}),

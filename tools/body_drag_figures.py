@@ -78,7 +78,7 @@ def _held_fall(p: AerobatParams, pitch: float, duration: float) -> float:
 def terminal_speeds(quick: bool) -> None:
     """Wings' lift off (aero.enabled false), wings still (crank held): the hand values, a bare
     body (wings of a milligram) with its attitude held, and the robot's free fall."""
-    base = AerobatParams()
+    base = AerobatParams.paper_2021()
     rho = base.aero.rho
     bare = {"mass.humerus_mass": 1e-6, "mass.radius_mass": 1e-6}
     duration = 8.0 if quick else 16.0
@@ -115,7 +115,7 @@ def terminal_speeds(quick: bool) -> None:
 def hold_flights(quick: bool, dt: float | None, stations: bool) -> None:
     """The shipped closed loop at 33 deg, 5 s, with each drag case (``stations``: the two
     presets at 1-16 side-drag stations instead)."""
-    base = AerobatParams().replace({"sim.dt": dt})
+    base = AerobatParams.paper_2021().replace({"sim.dt": dt})
     pc = base.pitch_control
     print(f"## Shipped closed loop at {math.degrees(pc.pitch_ref):.0f} deg, 5 s, dt {base.dt} s")
     print("| body drag | held | wingbeat-mean pitch, last 2 s (deg) | transient s | swing deg | "

@@ -2,9 +2,10 @@
 
     python tools/fdc_authority.py
 
-Prints, for the default parameters, the cycle-mean lift and the nose-up pitch moment about the
-system CoM with every FDC nominal, then with one FDC at a time at the ends of its verified box
-(the others nominal). 360 crank samples per wingbeat (the box's verification resolution).
+Prints, for the v1 robot (``AerobatParams.paper_2021()``), the cycle-mean lift and the nose-up
+pitch moment about the system CoM with every FDC nominal, then with one FDC at a time at the
+ends of its verified box (the others nominal). 360 crank samples per wingbeat (the box's
+verification resolution).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ def loads(p: AerobatParams, lengths) -> tuple[float, float]:
 
 
 def main() -> None:
-    p = AerobatParams()
+    p = AerobatParams.paper_2021()
     nominal = np.array(p.linkage.fdc_nominal)
     print(f"balance {p.mass.balance * 1e3:+.1f} mm, weight "
           f"{p.mass.total_mass * p.world.gravity * 1e3:.1f} mN")  # fmt: skip

@@ -1,4 +1,5 @@
-"""The box's flight criterion on the default model (docs/fdc_box.md, "Second criterion").
+"""The box's flight criterion on the v1 robot, ``AerobatParams.paper_2021()`` (docs/fdc_box.md,
+"Second criterion").
 
     python tools/fdc_box_flight.py
 
@@ -27,7 +28,7 @@ def corners(sim: Simulator) -> np.ndarray:
 def fly(model: str, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(lengths (17, 4), RMS (17, 2) deg, diverged (17,), max |omega| (17,) rad/s) of 0.5 s
     flights sampled every ``step`` s (a multiple of the model's dt)."""
-    p = AerobatParams().replace({"coupling.model": model})
+    p = AerobatParams.paper_2021().replace({"coupling.model": model})
     lens = corners(Simulator(p))
     sim = Simulator(p, num_robots=len(lens), parallel=True)
     sim.reset(fdc_lengths=lens)
@@ -50,10 +51,11 @@ def label(p: AerobatParams, lengths: np.ndarray) -> str:
 
 
 def main() -> None:
-    p = AerobatParams()
+    p = AerobatParams.paper_2021()
     lens, rms, div, rate = fly("spring", 0.002)
     worst = int(np.argmax(rms[:16, 1]))
-    print(f"spring coupling, dt {AerobatParams().replace({'coupling.model': 'spring'}).dt:.3g} s;"
+    spring_dt = AerobatParams.paper_2021().replace({"coupling.model": "spring"}).dt
+    print(f"spring coupling, dt {spring_dt:.3g} s;"
           f" corners as ({', '.join(FDC_NAMES)})")  # fmt: skip
     print("| corner | humerus RMS (deg) | radius RMS (deg) | diverged | max body rate (rad/s) |")
     print("|---|---|---|---|---|")

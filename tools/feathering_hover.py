@@ -25,7 +25,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pitch", type=float, default=0.0, help="body pitch, deg")
     args = ap.parse_args()
-    base = AerobatParams().replace(AeroParams.as_built_overrides())
+    base = AerobatParams.paper_2021().replace(AeroParams.as_built_overrides())
     ih, ir = feather_inertia(base.aero)
     f_flap = base.crank.omega_ref / (2 * math.pi)
     print(

@@ -1,7 +1,7 @@
 """Before/after figures of the first model's errors (docs/flight_physics.md), from one script
 that runs both on the first model's code (the commit that page names) and on this checkout.
 
-    python tools/model_errors_before_after.py            # this checkout's default model
+    python tools/model_errors_before_after.py            # this checkout's v1 robot
     python tools/model_errors_before_after.py --lab      # this physics, the old geometry
     PYTHONPATH=<checkout of the first model> python tools/model_errors_before_after.py
 
@@ -26,7 +26,9 @@ from aerobat_gym.physics import Simulator
 from aerobat_gym.physics.aero import evaluate_aero
 from aerobat_gym.physics.linkage import solve_cycle, solve_linkage
 
-P = AerobatParams.lab_configuration() if "--lab" in sys.argv[1:] else AerobatParams()
+# the first model's code has no presets: its defaults are its robot
+_V1 = getattr(AerobatParams, "paper_2021", AerobatParams)
+P = AerobatParams.lab_configuration() if "--lab" in sys.argv[1:] else _V1()
 N = 72
 
 

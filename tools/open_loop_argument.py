@@ -3,15 +3,15 @@ paragraph, on the default model.
 
     python tools/open_loop_argument.py
 
-Prints, at the shipped zero path (``AerobatParams().pitch_control.l_ref_zp``), body held level
-in hover (360 crank samples): the lift, the nose-up moment about the system CoM, and the pitch
-damping c_q = -dM_y/dq (central difference at q = +-0.5 rad/s); the terminal pitch rate |d| L /
-c_q they imply and the balance below which the drift would stay under 90 deg in 2 s. Then the
-open-loop flight at the zero path (``studies.reproduction.fly``, 5 s): when the pitch first
-passes 90 deg, its peak, and the wingbeat-mean pitch each second. Then, at the closed loop's
-operating point (the last wingbeat's mean FDC lengths, pitch, forward and vertical speed), the
-pitch at which each cycle-mean load of the trim map (lift = weight, F_x = 0, M = 0) vanishes at
-that speed, with the body held.
+Prints, at the v1 robot's shipped zero path (``AerobatParams.paper_2021().pitch_control``), body
+held level in hover (360 crank samples): the lift, the nose-up moment about the system CoM, and
+the pitch damping c_q = -dM_y/dq (central difference at q = +-0.5 rad/s); the terminal pitch
+rate |d| L / c_q they imply and the balance below which the drift would stay under 90 deg in 2
+s. Then the open-loop flight at the zero path (``studies.reproduction.fly``, 5 s): when the
+pitch first passes 90 deg, its peak, and the wingbeat-mean pitch each second. Then, at the
+closed loop's operating point (the last wingbeat's mean FDC lengths, pitch, forward and vertical
+speed), the pitch at which each cycle-mean load of the trim map (lift = weight, F_x = 0, M = 0)
+vanishes at that speed, with the body held.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from aerobat_gym.studies.reproduction import flight_metrics, fly, samples_per_be
 
 
 def main() -> None:
-    p = AerobatParams()
+    p = AerobatParams.paper_2021()
     d = p.mass.balance
     weight = p.mass.total_mass * p.world.gravity
     zp = np.array(p.pitch_control.l_ref_zp)

@@ -2,7 +2,7 @@
 
     python tools/timestep_reproduction.py [--duration 5]
 
-Flies the shipped zero path and gains (``AerobatParams().pitch_control``) exactly as the
+Flies the shipped zero path and gains (``AerobatParams.paper_2021().pitch_control``) exactly as the
 reproduction does (``studies.reproduction.fly``: eq. 8 at 50 Hz, recorded every 5 ms) with the
 rigid coupling at 2.5, 1.25, 0.625 and 0.15625 ms, and with the spring coupling at its default
 1/3000 s, and prints the reproduction's metrics of each closed-loop flight (hold over the last
@@ -38,7 +38,7 @@ CASES = (
 def square_wave_flight(dt: float, period: float = 0.02, duration: float = 1.0) -> np.ndarray:
     """(K, 4) position (m) and unwrapped pitch (rad) every ``period`` of an open-loop flight whose
     FDC references alternate between fdc_min and fdc_max every ``period``."""
-    sim = Simulator(AerobatParams().replace({"sim.dt": dt}))
+    sim = Simulator(AerobatParams.paper_2021().replace({"sim.dt": dt}))
     sim.reset()
     out = []
     for k in range(round(duration / period)):
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=5.0, help="flight length, s")
     args = ap.parse_args(argv)
-    shipped = AerobatParams().pitch_control
+    shipped = AerobatParams.paper_2021().pitch_control
     ref = shipped.pitch_ref
     print(
         "| coupling | dt (s) | hold range, last 2 s (deg) | transient (s) | final change | "
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for model, dt in CASES:
-        p = AerobatParams().replace({"coupling.model": model, "sim.dt": dt})
+        p = AerobatParams.paper_2021().replace({"coupling.model": model, "sim.dt": dt})
         t0 = time.perf_counter()
         cl = flight_metrics(fly(shipped.l_ref_zp, shipped.K_c, ref, args.duration, params=p), p)
         ol = flight_metrics(fly(shipped.l_ref_zp, None, None, args.duration, params=p), p)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from aerobat_gym.params import MODELS as PARAMS_MODELS
 from aerobat_gym.params import AerobatParams, BodyDragParams
 from aerobat_gym.studies.reproduction import BUDGETS, Budget, TargetResult, run_reproduction
 
@@ -46,14 +47,11 @@ _SCALES = {
 }
 _CAP = 3.0
 
-#: The models a calibration can start from (``--model``): the paper's v1 robot
-#: (:meth:`AerobatParams.paper_2021`, whose documented calibration the default reproduces) and
-#: the robot as built (:meth:`AerobatParams.as_built`: plates behind the bones, passive
-#: feathering, inflow, body drag, micro-servo FDCs).
-MODELS: dict[str, Callable[[], AerobatParams]] = {
-    "paper_2021": AerobatParams.paper_2021,
-    "as_built": AerobatParams.as_built,
-}
+#: The models a calibration can start from (``--model``), :data:`aerobat_gym.params.MODELS`:
+#: the paper's v1 robot (:meth:`AerobatParams.paper_2021`, whose documented calibration the
+#: default reproduces) and the robot as built (:meth:`AerobatParams.as_built`, the default
+#: parameters: plates behind the bones, passive feathering, inflow, body drag, micro-servo FDCs).
+MODELS: dict[str, Callable[[], AerobatParams]] = PARAMS_MODELS
 
 #: The as-built model's gain bounds [ours]: each FDC's gain at most its range over a 20 deg
 #: pitch swing (L3b, L3c, L5a, L5b: 0.039, 0.009, 0.022, 0.0055 m/rad), and none above 0.03

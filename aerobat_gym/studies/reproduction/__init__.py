@@ -31,10 +31,13 @@ off its CoM, so the body swings within every wingbeat.
 Command line (``python -m aerobat_gym.reproduce`` is the same command)::
 
     python -m aerobat_gym.studies.reproduction [--out DIR] [--budget {tiny,fast,full}] [--seed S]
-        [--force]
+        [--model {paper_2021,as_built}] [--force]
 
-``fast`` (the default) simulates the shipped values of ``AerobatParams.pitch_control``
-without optimizing; ``full`` runs both optimizations; ``tiny`` is a smoke test of every step
+``--model`` picks the robot: ``paper_2021`` (the default, the paper's robot of the v1 tasks,
+``AerobatParams.paper_2021()``, on which docs/reproduction.md reproduces the paper) or
+``as_built`` (the default parameters, the v2 tasks'). ``fast`` (the default) simulates the
+model's shipped values of ``AerobatParams.pitch_control`` without optimizing; ``full`` runs
+both optimizations; ``tiny`` is a smoke test of every step
 (shipped values on short flights plus a one-generation run of each optimizer). Outputs go to
 ``results/reproduce-YYYYmmdd-HHMMSS`` unless ``--out`` is given; a folder that already holds a
 reproduction is refused (exit code 2) unless ``--force``.

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from aerobat_gym.params import MODELS, model_params
+
 from .budgets import BUDGETS
 from .report import (
     EXIT_REFUSED,
@@ -42,6 +44,13 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int, default=0, help="optimizer seed (default 0)")
     parser.add_argument(
+        "--model",
+        choices=tuple(MODELS),
+        default="paper_2021",
+        help="the robot: paper_2021 (the paper's, the v1 tasks', default) or as_built (the "
+        "default parameters, the v2 tasks')",
+    )
+    parser.add_argument(
         "--force",
         action="store_true",
         help="overwrite an earlier reproduction in the output folder",
@@ -70,7 +79,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     t0 = time.perf_counter()
     b = BUDGETS[args.budget]
     bar = tqdm(total=progress_total(b), desc=f"reproduce ({b.name})", unit="step")
-    rep = run_reproduction(b, seed=args.seed, bar=bar)
+    rep = run_reproduction(b, seed=args.seed, params=model_params(args.model), bar=bar)
     command = " ".join([parser.prog, *(sys.argv[1:] if argv is None else argv)])
     paths = write_outputs(rep, out_dir, command=command, wall_time_s=time.perf_counter() - t0)
     bar.update()

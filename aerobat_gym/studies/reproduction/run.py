@@ -76,7 +76,8 @@ def run_reproduction(
     Args:
         budget: a :data:`BUDGETS` name or a :class:`Budget`.
         seed: seed of both differential evolutions.
-        params: model parameters (default: the calibrated defaults).
+        params: model parameters (default: the defaults, the robot as built; the command line
+            reproduces the paper on ``AerobatParams.paper_2021()``).
         values: (l_ref_zp (4,), K_c (4,)) to simulate when the budget does not optimize
             (default: the shipped ``params.pitch_control``).
         pitch_ref: the reference, rad (default the paper's 33 deg).
