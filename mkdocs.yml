@@ -96,6 +96,7 @@ nav:
   - Studies:
       - Reproducing the paper: reproduction.md
       - Calibration: calibration.md
+      - Calibration as built (provisional): calibration_as_built.md
       - FDC sensitivity: sensitivity.md
       - Time step: timestep.md
   - Envs and agents:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from aerobat_gym.params import AerobatParams
+from aerobat_gym.params import AerobatParams, AeroParams
 from aerobat_gym.physics import aero
 from aerobat_gym.physics.aero import (
     ALPHA_RAMP,
@@ -33,7 +33,10 @@ from aerobat_gym.physics.aero import (
 )
 from aerobat_gym.physics.loads import held_body_loads, wing_cycle
 
-PARAMS = AerobatParams()
+#: The v1 robot: the centred, symmetric plate without profile drag, the one the formulas of
+#: docs/aerodynamics.md are written for, and every other mechanism off (no feathering, no
+#: inflow), so that the aerodynamics is tested alone; the as-built plates are AS_BUILT below.
+PARAMS = AerobatParams.paper_2021()
 LAB = AerobatParams.lab_configuration()
 #: The plates as built: the bone at the leading edge, spar-led in flow from behind, profile drag.
 AS_BUILT = PARAMS.replace(PARAMS.aero.as_built_overrides())
@@ -233,8 +236,9 @@ def test_a_hovering_stroke_gives_a_force_along_the_normal_only() -> None:
 
 # ---- continuity and parity -----------------------------------------------------------------
 def _flat_wing_force(un: float, uc: float) -> np.ndarray:
-    """(2, n, 3) element forces on flat wings in a uniform wind with normal and chordwise parts."""
-    return evaluate_aero(np.zeros(4), wind_world=[uc, 0.0, un]).element_forces_body
+    """(2, n, 3) element forces on flat wings in a uniform wind with normal and chordwise parts
+    (the symmetric v1 plates: the spar-led plate as built is not odd in the chordwise flow)."""
+    return evaluate_aero(np.zeros(4), wind_world=[uc, 0.0, un], params=PARAMS).element_forces_body
 
 
 def _jump(un: float, uc: float, along: str, eps: float) -> float:
@@ -269,9 +273,10 @@ def test_chordwise_force_is_odd_and_normal_force_even_in_the_chordwise_flow() ->
 
 
 def test_centre_of_pressure_is_continuous_where_the_chordwise_flow_reverses() -> None:
-    pa = evaluate_aero(np.zeros(4), wind_world=[1e-7, 0.0, -3.0]).element_points_body
-    pb = evaluate_aero(np.zeros(4), wind_world=[-1e-7, 0.0, -3.0]).element_points_body
-    np.testing.assert_allclose(pa, pb, atol=1e-9)
+    for p in (PARAMS, AerobatParams()):
+        pa = evaluate_aero(np.zeros(4), wind_world=[1e-7, 0.0, -3.0], params=p).element_points_body
+        pb = evaluate_aero(np.zeros(4), wind_world=[-1e-7, 0.0, -3.0], params=p)
+        np.testing.assert_allclose(pa, pb.element_points_body, atol=1e-9)
 
 
 @pytest.mark.parametrize("n_chordwise", [1, 2, 4, 8])
@@ -710,7 +715,10 @@ def test_spar_led_plate_equals_the_symmetric_one_in_flow_from_ahead_and_at_eta0_
     assert abs(e.force_body[2]) < 0.95 * abs(f.force_body[2])
 
 
-def test_defaults_are_the_centred_symmetric_plate_without_profile_drag() -> None:
+def test_v1_is_the_centred_symmetric_plate_without_profile_drag() -> None:
+    # the default plates are the ones as built
+    assert AerobatParams().aero == AerobatParams().replace(AeroParams.as_built_overrides()).aero
+    assert AerobatParams().aero.plate_chord_ahead == 0.0
     ap = PARAMS.aero
     assert (ap.plate_chord_ahead, ap.reverse_flow, ap.profile_drag_coefficient) == (
         0.5, "symmetric", 0.0,
@@ -722,7 +730,7 @@ def test_defaults_are_the_centred_symmetric_plate_without_profile_drag() -> None
     kw = {"wing_angles": [0.4, -0.3, 0.1, 0.2], "wing_rates": [10.0, -20.0, 5.0, 30.0],
           "v_world": [1.0, 0.2, -0.1], "omega_body": [0.5, -1.0, 2.0],
           "wind_world": [2.3, 0.0, 0.5]}  # fmt: skip
-    a, b = evaluate_aero(**kw), evaluate_aero(**kw, params=explicit)
+    a, b = evaluate_aero(**kw, params=PARAMS), evaluate_aero(**kw, params=explicit)
     np.testing.assert_array_equal(a.element_forces_body, b.element_forces_body)
     np.testing.assert_array_equal(a.element_points_body, b.element_points_body)
 
@@ -732,7 +740,8 @@ def test_profile_drag_is_a_chordwise_term_of_its_hand_calculated_size() -> None:
     p = PARAMS.replace({"aero.profile_drag_coefficient": cd0})
     wind = [2.0, 0.3, 1.2]
     angles = [0.3, -0.2, 0.1, 0.4]
-    a, b = evaluate_aero(angles, wind_world=wind, params=p), evaluate_aero(angles, wind_world=wind)
+    a = evaluate_aero(angles, wind_world=wind, params=p)
+    b = evaluate_aero(angles, wind_world=wind, params=PARAMS)
     # the normal force and every point are untouched
     np.testing.assert_array_equal(a.element_forces_body[..., 1:], b.element_forces_body[..., 1:])
     np.testing.assert_array_equal(a.element_points_body, b.element_points_body)

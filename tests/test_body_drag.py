@@ -46,10 +46,14 @@ RHO = AerobatParams().aero.rho
 #: distinct areas per axis, so that a mixed-up axis fails
 AREAS = {"body_drag.cda_axial": 1.7e-3, "body_drag.cda_y": 6.0e-3, "body_drag.cda_z": 8.0e-3}
 CRANK_HELD = {"crank.freq_hz": 1e-300}  # the KS is still to round-off (tests/test_dynamics.py)
+#: no body drag (the default robot has the streamlined body's)
+NO_DRAG = {"body_drag.cda_axial": 0.0, "body_drag.cda_y": 0.0, "body_drag.cda_z": 0.0}
 
 
 def _params(overrides=None) -> AerobatParams:
-    return AerobatParams().replace({"aero.enabled": False, **AREAS, **(overrides or {})})
+    """The body drag alone, on the v1 robot (no feathering, no inflow, the wings 22 mm off the
+    body's centre), wings' aerodynamics off."""
+    return AerobatParams.paper_2021().replace({"aero.enabled": False, **AREAS, **(overrides or {})})
 
 
 def _random_rotation(rng) -> np.ndarray:
@@ -108,9 +112,12 @@ def _state(rng, p: AerobatParams) -> dict:
 
 
 # 1. off is today's; on adds only the body's generalized force
-def test_default_is_off() -> None:
-    d = AerobatParams().body_drag
+def test_v1_is_off_and_the_default_is_the_streamlined_body() -> None:
+    d = AerobatParams.paper_2021().body_drag
     assert (d.cda_axial, d.cda_y, d.cda_z) == (0.0, 0.0, 0.0) and not d.enabled
+    p = AerobatParams()
+    assert p.body_drag.enabled
+    assert p == p.replace(BodyDragParams.preset("streamlined", p.mass))
 
 
 def test_off_never_touches_the_flight() -> None:
@@ -118,7 +125,7 @@ def test_off_never_touches_the_flight() -> None:
     recorded references, tests/test_physics_reference.py, prove the default is today's.)"""
     runs = []
     for stations in (8, 3):
-        sim = Simulator(AerobatParams().replace({"body_drag.n_stations": stations}))
+        sim = Simulator(AerobatParams().replace({**NO_DRAG, "body_drag.n_stations": stations}))
         sim.reset(velocity_world=(2.0, 0.5, -1.0), omega_body=(1.0, -2.0, 3.0))
         sim.step(sim.fdc_nominal, 0.1)
         runs.append(sim.get_state())
@@ -128,7 +135,7 @@ def test_off_never_touches_the_flight() -> None:
 def test_drag_adds_only_to_the_body_rows_of_f() -> None:
     rng = np.random.default_rng(0)
     on = AerobatParams().replace(AREAS)  # the wings' aerodynamics on too
-    off = AerobatParams()
+    off = AerobatParams().replace(NO_DRAG)
     for _ in range(5):
         s = _state(rng, on)
         M_on, f_on = _assemble(on, s)
@@ -318,7 +325,7 @@ def test_energy_falls_by_the_work_of_the_drag() -> None:
     integrated drag power."""
     start = {"velocity_world": (3.0, 1.0, -2.0), "omega_body": (2.0, -3.0, 4.0), "pitch": 0.3,
              "roll": 0.2, "crank_angle": 0.7}  # fmt: skip
-    free = Simulator(AerobatParams().replace({"aero.enabled": False, **CRANK_HELD}))
+    free = Simulator(_params({**CRANK_HELD, **NO_DRAG}))
     free.reset(**start)
     E0 = free.total_energy()[0]
     free.step(free.fdc_nominal, 1.0)

@@ -18,7 +18,9 @@ from aerobat_gym.physics import Simulator
 
 
 def test_fdc_and_crank_follow_eq7():
-    p = AerobatParams().replace({"aero.enabled": False, "world.gravity": 0.0})
+    # eq. (7)'s linear loop without a rate limit: the v1 robot's (the micro servo of the robot
+    # as built saturates its speed, tests/test_fdc_actuator.py)
+    p = AerobatParams.paper_2021().replace({"aero.enabled": False, "world.gravity": 0.0})
     sim = Simulator(p)
     l0 = sim.fdc_nominal
     sim.reset(fdc_lengths=l0)
@@ -40,8 +42,12 @@ def test_fdc_and_crank_follow_eq7():
 
 def test_fdc_step_settles_within_50_ms():
     """docs/model.md §3: gains chosen for a well-damped response settling in roughly 20-50 ms."""
-    # the FDC loops are integrated exactly whatever the step; 1 ms samples the response finely
-    p = AerobatParams().replace({"aero.enabled": False, "world.gravity": 0.0, "sim.dt": 1e-3})
+    # the FDC loops are integrated exactly whatever the step; 1 ms samples the response finely.
+    # The v1 robot's 200 rad/s loop: the micro servo of the robot as built is a 5 Hz loop
+    # (docs/fdc_actuator.md), far slower than docs/model.md §3's estimate
+    p = AerobatParams.paper_2021().replace(
+        {"aero.enabled": False, "world.gravity": 0.0, "sim.dt": 1e-3}
+    )
     sim = Simulator(p)
     target = sim.fdc_max.copy()
     lengths = []
@@ -72,7 +78,9 @@ def test_fdc_transition_closed_form_equals_expm(kp, kd):
 def test_shipped_controller_reads_its_parameters() -> None:
     """The controller takes the zero path, gains and reference from ``params.pitch_control``
     and saturates to that model's box."""
-    p = AerobatParams().replace(
+    # on the v1 robot's zero path, where 0.1 rad of error moves L5b 1 mm and stays inside the
+    # box (the as-built calibration's zero path may sit closer to an end of it)
+    p = AerobatParams.paper_2021().replace(
         {
             "pitch_control.pitch_ref": 0.5,
             "pitch_control.K_c": [0.01, 0.0, 0.0, -0.01],

@@ -31,10 +31,12 @@ def test_micro_servo_preset_has_the_documented_bandwidth_and_speed():
     assert p.fdc.bandwidth_hz == pytest.approx(5.0, rel=1e-12)
     assert p.fdc.damping_ratio == pytest.approx(1.0, rel=1e-12)
     assert p.fdc.v_max == 0.05
-    # the default loop: omega_n 200 rad/s, critically damped: 0.6436 omega_n = 20.5 Hz, no limit
-    d = AerobatParams().fdc
+    # the v1 loop: omega_n 200 rad/s, critically damped: 0.6436 omega_n = 20.5 Hz, no limit
+    d = AerobatParams.paper_2021().fdc
     assert d.bandwidth_hz == pytest.approx(200.0 * math.sqrt(math.sqrt(2) - 1) / (2 * math.pi))
     assert d.v_max == math.inf
+    # the default is the micro servo
+    assert AerobatParams().fdc == _servo_params().fdc
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.05, float("nan")])
@@ -60,9 +62,9 @@ def test_without_rate_limit_the_propagation_is_the_linear_transition(kp, kd):
 
 
 def test_default_is_no_limit_and_an_idle_limit_changes_nothing():
-    """v_max = inf is the default; a finite limit that the loop never reaches runs the
+    """v_max = inf is the v1 robot's; a finite limit that the loop never reaches runs the
     rate-limited code and gives the same flight to round-off."""
-    base = AerobatParams()
+    base = AerobatParams.paper_2021()
     assert base.fdc.v_max == math.inf
     sim_a = Simulator(base)
     sim_b = Simulator(base.replace({"fdc.v_max": 1e3}))

@@ -14,7 +14,10 @@ from aerobat_gym.physics.aero import evaluate_aero, feather_inertia
 from aerobat_gym.physics.loads import held_body_loads, wing_cycle
 from aerobat_gym.physics.simulator import Simulator
 
-AS_BUILT = AerobatParams().replace(AeroParams.as_built_overrides())
+#: The plates as built, rigid, on the v1 robot (no inflow, no body drag, the fast FDC loop):
+#: the feathering alone, as docs/feathering.md measures it; :func:`_feathered` frees them. The
+#: default robot (as built, feathering on) has its own checks at the end.
+AS_BUILT = AerobatParams.paper_2021().replace(AeroParams.as_built_overrides())
 
 
 def _feathered(k_radius=0.04, **extra):
@@ -201,25 +204,32 @@ def test_apparent_inertia_about_the_leading_edge():
                                rel=1e-12)  # fmt: skip
 
 
-def test_feathering_state_is_off_and_zero_by_default():
-    sim = Simulator(AerobatParams())
+def test_feathering_state_is_off_and_zero_on_the_v1_robot_and_on_by_default():
+    v1 = AerobatParams.paper_2021()
+    sim = Simulator(v1)
     sim.reset()
-    sim.step(np.array(AerobatParams().linkage.fdc_nominal), 0.05)
+    sim.step(np.array(v1.linkage.fdc_nominal), 0.05)
     np.testing.assert_array_equal(sim.named.state.feather_angles, 0.0)
     assert sim.arrays.kin[0, it.KIN.feather_on] == 0.0
+    sim = Simulator(AerobatParams())
+    sim.reset()
+    sim.step(np.array(v1.linkage.fdc_nominal), 0.05)
+    assert sim.arrays.kin[0, it.KIN.feather_on] == 1.0
+    assert np.all(np.isfinite(sim.named.state.feather_angles))
+    assert np.any(sim.named.state.feather_angles != 0.0)  # the flapping load twists the plates
 
 
 def test_paper_2021_preset_is_the_v1_model():
-    """The v1 tasks' model: every mechanism of the as-built wing off. It equals the defaults
-    with their step written out, and the v1 envs run on it."""
+    """The v1 tasks' model: every mechanism of the as-built wing off (its values are frozen by
+    tests/test_params.py::test_paper_2021_is_frozen), and the v1 envs run on it."""
     import gymnasium as gym
 
     import aerobat_gym  # noqa: F401  (registers the ids)
 
     v1 = AerobatParams.paper_2021()
-    assert v1 == AerobatParams().replace({"sim.dt": AerobatParams().dt})
-    assert not v1.feathering.enabled and not v1.inflow.enabled
+    assert not v1.feathering.enabled and not v1.inflow.enabled and not v1.body_drag.enabled
     assert v1.aero.plate_chord_ahead == 0.5 and v1.fdc.v_max == math.inf
+    assert v1.aero.reverse_flow == "symmetric" and v1.aero.profile_drag_coefficient == 0.0
     env = gym.make("Aerobat/PitchHold-v1")
     assert env.unwrapped.sim.params == v1
     env.close()
@@ -227,6 +237,7 @@ def test_paper_2021_preset_is_the_v1_model():
 
 def test_as_built_preset_turns_every_mechanism_on():
     p = AerobatParams.as_built()
+    assert p == AerobatParams()  # the defaults
     assert p.feathering.enabled and p.inflow.enabled
     assert p.aero.plate_chord_ahead == 0.0 and p.aero.reverse_flow == "spar_led"
     assert p.body_drag.cda_axial > 0.0 and p.fdc.v_max < math.inf
@@ -249,3 +260,16 @@ def test_first_stage_ignores_the_previous_robots_rates():
     it._mech_stage(True, True, 0.5, 0.0025, zs, fs, zs[2], fs[2])
     np.testing.assert_allclose(zs[1], zs[0] + 0.5 * 0.0025)
     np.testing.assert_allclose(fs[1], fs[0] + 0.5 * 0.0025 * 2.0)
+
+
+def test_on_the_default_robot_no_load_no_twist_and_the_twist_is_mirror_symmetric():
+    """The robot as built, its feathering on: the still wings in still air keep the plates
+    flat, and in level hover with symmetric FDCs the left and right twists are equal."""
+    p = AerobatParams()
+    assert p.feathering.enabled
+    cyc = wing_cycle(p.linkage.fdc_nominal, p, 36)
+    still = type(cyc)(cyc.fdc_lengths, cyc.crank, cyc.wing_angles, np.zeros_like(cyc.wing_rates))
+    np.testing.assert_array_equal(held_body_loads(still, params=p).feather_angles, 0.0)
+    f = held_body_loads(cyc, params=p).feather_angles
+    assert np.abs(f).max() > 1e-3  # flapping, it twists
+    np.testing.assert_allclose(f[:, :2], f[:, 2:], atol=1e-12)

@@ -18,6 +18,12 @@ RHO = 1.225
 ON = {"inflow.enabled": True}
 
 
+#: The inflow alone: the v1 robot (rigid plates centred on their bones, no body drag, the fast
+#: FDC loop), whose inflow is off until a test switches it on. The default robot (as built) has
+#: it on; test_mirror_symmetry also flies it.
+BASE = AerobatParams.paper_2021()
+
+
 def _vi(force, v_air, area=0.1146, k=1.2):
     out = np.empty(3)
     it.induced_velocity(np.asarray(force, float), *v_air, RHO, area, k, out)
@@ -25,9 +31,12 @@ def _vi(force, v_air, area=0.1146, k=1.2):
 
 
 def test_defaults_and_bad_values():
+    v1 = AerobatParams.paper_2021()
+    assert v1.inflow.enabled is False
+    assert Simulator(v1).named.step_constants.inflow_on[0] == 0.0
     p = AerobatParams()
-    assert p.inflow.enabled is False
-    assert Simulator(p).named.step_constants.inflow_on[0] == 0.0
+    assert p.inflow.enabled is True  # as built
+    assert Simulator(p).named.step_constants.inflow_on[0] == 1.0
     assert p.inflow.disk_area == pytest.approx(math.pi * 0.382**2 / 4)
     with pytest.raises(ParameterError, match=r"induced_power_factor = 3.0.*\[0.5, 2\]"):
         p.replace({"inflow.induced_power_factor": 3.0})
@@ -70,7 +79,7 @@ def test_glauert_climb_and_edgewise_flight(speed):
 def _held(extra=None, dt=None):
     """The default robot with its body held: 10 t of body (no measurable motion in 1.5 s), no
     gravity, the KS plane where the default balance puts it."""
-    b = AerobatParams()
+    b = BASE
     p = b.replace(
         {"linkage.offset_x": b.ks_plane_x, "mass.balance": None, "mass.body_mass": 1e4,
          "world.gravity": 0.0, **(extra or {})}
@@ -113,7 +122,7 @@ def test_hover_inflow_is_the_blade_element_momentum_equilibrium():
     assert np.linalg.norm(vi) == pytest.approx(k * math.sqrt(T / (2 * RHO * A)), rel=1e-4)
     np.testing.assert_allclose(vi / np.linalg.norm(vi), -F / T, atol=1e-6)
     # the independent blade-element-momentum equilibrium
-    q = AerobatParams()
+    q = BASE
     cyc = wing_cycle(q.linkage.fdc_nominal, q, 72)
     lift0 = held_body_loads(cyc, params=q).mean_force_world
     n = lift0 / np.linalg.norm(lift0)
@@ -137,16 +146,18 @@ def test_hover_inflow_converges_as_dt_halves():
     assert np.linalg.norm(got[1] - got[0]) <= 1e-4 * np.linalg.norm(got[0])
 
 
-def test_mirror_symmetry():
+@pytest.mark.parametrize("robot", ["inflow alone", "default"])
+def test_mirror_symmetry(robot):
     """Symmetric FDCs, body pitched and flying forward and down: the inflow has no side
-    component and the robot no roll or yaw rate."""
-    p = AerobatParams().replace(ON)
+    component and the robot no roll or yaw rate, with the inflow alone and on the default
+    robot (as built: its feathering, body drag and servo are mirror symmetric too)."""
+    p = BASE.replace(ON) if robot == "inflow alone" else AerobatParams()
     sim = Simulator(p)
     sim.reset(pitch=0.4, velocity_world=(2.0, 0.0, -0.5))
     ref = sim.fdc_min + 0.6 * (sim.fdc_max - sim.fdc_min)
     sim.step(ref, 0.5)
     st = sim.named.state
-    assert np.linalg.norm(st.inflow_velocity[0]) > 0.1
+    assert np.linalg.norm(st.inflow_velocity[0]) > (0.1 if robot == "inflow alone" else 0.0)
     assert abs(st.inflow_velocity[0, 1]) <= 1e-12
     assert abs(st.inflow_mean_force[0, 1]) <= 1e-12
     w = sim.omega_body()[0]
@@ -155,7 +166,7 @@ def test_mirror_symmetry():
 
 
 def test_a_state_without_the_inflow_fields_restores_with_them_at_zero():
-    sim = Simulator(AerobatParams().replace(ON))
+    sim = Simulator(BASE.replace(ON))
     sim.step(sim.fdc_nominal, 0.3)
     full = sim.get_state()
     assert np.any(full[:, it.CORE_STATE_SIZE :] != 0.0)
@@ -171,7 +182,7 @@ def test_held_body_loads_take_the_momentum_theory_inflow_of_their_own_mean_force
     """With the inflow on, the held body's wings see the induced velocity that momentum
     theory gives for the cycle-mean force they then make (a fixed point, to 1e-3 m/s), and it
     takes lift away."""
-    off = AerobatParams()
+    off = BASE
     on = off.replace({"inflow.enabled": True})
     cyc = wing_cycle(off.linkage.fdc_nominal, off, 36)
     a = held_body_loads(cyc, params=off)

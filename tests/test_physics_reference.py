@@ -41,7 +41,8 @@ BLOCKS = {
 
 
 def _params(text: str) -> AerobatParams:
-    return AerobatParams().replace(json.loads(text))
+    # the recorded overrides are on the v1 robot, the defaults when they were recorded
+    return AerobatParams.paper_2021().replace(json.loads(text))
 
 
 def _sim(case: str) -> Simulator:
@@ -50,7 +51,7 @@ def _sim(case: str) -> Simulator:
     sim = Simulator(p, num_robots=n, parallel=False)
     robot = json.loads(str(DATA[f"{case}/robot_params"]))
     if robot is not None:
-        rp = AerobatParams().replace(robot)
+        rp = AerobatParams.paper_2021().replace(robot)
         for i in range(n):
             sim.set_robot_params(i, rp)
     return sim

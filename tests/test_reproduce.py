@@ -20,12 +20,14 @@ from aerobat_gym.studies import reproduction as rp
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = math.radians(33.0)
-SHIPPED = AerobatParams().pitch_control  # the shipped eq. (8) values
+# the reproduction of the paper is on its robot, the v1 tasks' (docs/reproduction.md); the
+# robot as built misses the hover nose-down authority (docs/as_built_flight.md)
+SHIPPED = AerobatParams.paper_2021().pitch_control  # the shipped eq. (8) values
 
 
 @pytest.fixture(scope="module")
 def params() -> AerobatParams:
-    return AerobatParams()
+    return AerobatParams.paper_2021()
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,20 @@ import pytest
 from aerobat_gym.params import AerobatParams
 from aerobat_gym.physics import Simulator
 
-FREE = {"world.gravity": 0.0, "aero.enabled": False}
+#: No air: the wings' aerodynamics and the body's drag (which acts whatever aero.enabled says).
+#: The rest is the default robot (as built: its feathering plates see no load without air).
+AIR_OFF = {
+    "aero.enabled": False,
+    "body_drag.cda_axial": 0.0,
+    "body_drag.cda_y": 0.0,
+    "body_drag.cda_z": 0.0,
+}
+FREE = {"world.gravity": 0.0, **AIR_OFF}
+#: Smooth FDC motion: the default micro servo's rate limit makes the FDC acceleration jump where
+#: it engages and leaves, and RK4 loses its order at those kinks (with it the momentum drifts by
+#: 2.6e-4 at 0.25 ms, and by 1.2e-2 and 8.4e-4 at 1 and 0.5 ms: a ratio of 14, not 16). Without
+#: it the default robot conserves momentum to 3e-9.
+NO_RATE_LIMIT = {"fdc.v_max": math.inf}
 
 
 def _params(overrides=None) -> AerobatParams:
@@ -33,7 +46,7 @@ def _params(overrides=None) -> AerobatParams:
 def _momentum_drift(dt: float, duration: float = 1.0, samples: int = 20) -> tuple[float, float]:
     """Max relative drift of linear and angular momentum (gravity and air off) while the wings
     flap at 10 Hz, with an FDC step halfway so the L3c-driven elbow motion acts too."""
-    sim = Simulator(_params({**FREE, "sim.dt": dt}))
+    sim = Simulator(_params({**FREE, **NO_RATE_LIMIT, "sim.dt": dt}))
     sim.reset(velocity_world=(0.3, 0.1, -0.2), omega_body=(1.0, -2.0, 0.5), crank_angle=0.3)
     P0, L0 = sim.linear_momentum()[0], sim.angular_momentum()[0]
     late = sim.fdc_min + np.array([0.7, 0.3, 0.6, 0.4]) * (sim.fdc_max - sim.fdc_min)
@@ -43,7 +56,11 @@ def _momentum_drift(dt: float, duration: float = 1.0, samples: int = 20) -> tupl
         dP = max(dP, np.linalg.norm(sim.linear_momentum()[0] - P0) / np.linalg.norm(P0))
         dL = max(dL, np.linalg.norm(sim.angular_momentum()[0] - L0) / np.linalg.norm(L0))
     assert not sim.diverged()[0]
-    assert np.allclose(sim.fdc_lengths()[0, :4], late, atol=1e-6)  # the FDCs really moved
+    # the FDCs really moved: the default micro servo (5 Hz, 50 mm/s) covers most of the way in
+    # the half second
+    nominal = np.asarray(sim.fdc_nominal)
+    moved = np.abs(sim.fdc_lengths()[0, :4] - nominal) / np.abs(late - nominal)
+    assert np.all(moved > 0.9), moved
     return dP, dL
 
 
@@ -70,7 +87,7 @@ def test_wings_sit_on_the_ks_at_every_step() -> None:
 
 
 def test_free_fall() -> None:
-    sim = Simulator(_params({"aero.enabled": False, "crank.freq_hz": 1e-300}))
+    sim = Simulator(_params({**AIR_OFF, "crank.freq_hz": 1e-300}))
     v0 = np.array([0.5, -0.2, 1.0])
     sim.reset(pitch=0.3, roll=-0.5, yaw=0.2, velocity_world=v0, crank_angle=1.0)
     R0 = sim.rotation()[0]
@@ -84,7 +101,9 @@ def test_free_fall() -> None:
 
 @pytest.mark.parametrize("model", ["rigid", "spring"])
 def test_momentum_free_start(model: str) -> None:
-    p = _params({"coupling.model": model})
+    # the wings off the CoM (10 mm behind the wing line): on the wing line, as at a zero
+    # balance, the flapping carries no pitch momentum to cancel
+    p = _params({"coupling.model": model, "mass.balance": -0.01})
     sim = Simulator(p, num_robots=3)
     sim.reset(pitch=[0.0, 0.4, -0.2], crank_angle=[-1.0, 0.5, 2.5])
     np.testing.assert_allclose(sim.linear_momentum(), 0.0, atol=1e-15)
@@ -102,10 +121,14 @@ def test_momentum_free_start(model: str) -> None:
     np.testing.assert_array_equal(sim.omega_body(), 0.0)
 
 
-def _flight(dt: float, duration: float = 1.0, model: str = "rigid", extra=None) -> np.ndarray:
+def _flight(
+    dt: float, duration: float = 1.0, model: str = "rigid", extra=None, base=None
+) -> np.ndarray:
     """(K, 7) position, unfolded pitch, velocity every 20 ms of a flapping flight with the FDCs
-    swept through the box (air and gravity on, CoM 10 mm behind the wing line)."""
-    p = _params({"sim.dt": dt, "coupling.model": model, "mass.balance": -0.01, **(extra or {})})
+    swept through the box (air and gravity on, CoM 10 mm behind the wing line), of ``base``
+    (default the default robot)."""
+    over = {"sim.dt": dt, "coupling.model": model, "mass.balance": -0.01, **(extra or {})}
+    p = (base or AerobatParams()).replace(over)
     sim = Simulator(p)
     sim.reset()
     out = []
@@ -121,19 +144,26 @@ def _flight(dt: float, duration: float = 1.0, model: str = "rigid", extra=None) 
 
 
 def test_flight_converges_as_dt_halves() -> None:
-    fine = _flight(1.25e-4)
+    # From 2.5 ms: the default robot's feathering plates are too stiff for a 5 ms step
+    # (omega_n dt <= 0.5, Simulator refuses it). Without the FDC rate limit (see NO_RATE_LIMIT)
+    # and without the inflow: with the inflow on, the error against 0.125 ms stops falling at
+    # 2-3e-4 m (3.5, 3.0, 3.1e-4 m at 2.5, 1.25, 0.625 ms; feathering off: 1.6, 1.8, 1.9e-4 m),
+    # a floor of the inflow's update, not of the integrator; without it it falls 97-fold.
+    smooth = {**NO_RATE_LIMIT, "inflow.enabled": False}
+    fine = _flight(1.25e-4, extra=smooth)
     err = []
-    for dt in (5e-3, 2.5e-3, 1.25e-3):
-        d = _flight(dt) - fine
+    for dt in (2.5e-3, 1.25e-3, 6.25e-4):
+        d = _flight(dt, extra=smooth) - fine
         err.append(max(np.max(np.linalg.norm(d[:, :3], axis=1)), np.max(np.abs(d[:, 3])) * 0.1))
     assert err[0] > err[1] > err[2]
     assert err[0] / err[2] > 8.0  # at least second order over two halvings (RK4 in smooth air)
 
 
 def test_default_step_is_accurate() -> None:
-    # docs/timestep.md: the default 2.5 ms against 1.25e-4 s over a 1 s flight
+    # docs/timestep.md: the default 2.5 ms against 1.25e-4 s over a 1 s flight of the v1 robot
     assert AerobatParams().dt == pytest.approx(2.5e-3)
-    d = _flight(2.5e-3) - _flight(1.25e-4)
+    v1 = AerobatParams.paper_2021()
+    d = _flight(2.5e-3, base=v1) - _flight(1.25e-4, base=v1)
     assert np.max(np.linalg.norm(d[:, :3], axis=1)) < 2e-3  # m, over a flight of metres
     assert np.degrees(np.max(np.abs(d[:, 3]))) < 0.2  # deg, over a pitch range of > 90 deg
 

@@ -52,8 +52,9 @@ def test_humerus_fdcs_move_the_humerus(result, fdc: str) -> None:
 
 def test_nominal_mean_lift_matches_model_estimate() -> None:
     # docs/model.md §5: a rough quasi-steady estimate of the hover cycle-mean lift of the lab's 2020
-    # model is about 0.22 N: its plates (0.10 m chord; the default is calibrated to 0.12 m)
-    lab_2020 = AerobatParams().replace({"aero.plate_chord": 0.10})
+    # model is about 0.22 N: its plates (0.10 m chord; the default is calibrated to 0.12 m),
+    # rigid, centred on their bones and without inflow, as on the v1 robot
+    lab_2020 = AerobatParams.paper_2021().replace({"aero.plate_chord": 0.10})
     lift = run_sensitivity(lab_2020, num_levels=2, num_points=90).nominal.mean_lift
     assert lift == pytest.approx(0.22, rel=0.10)
 

@@ -13,7 +13,9 @@ def test_randomized_robot_keeps_the_ks_plane_given_as_offset() -> None:
     """A domain-randomized robot keeps the base robot's KS plane: with ``mass.balance`` set,
     scaling the masses would move it, so its params name the plane (``linkage.offset_x``) and
     drop the balance; a mass error then shifts the CoM, as in a real robot."""
-    base = AerobatParams()
+    # a balance off the wing line (the v1 robot's -22 mm): at a zero balance the wing line sits
+    # on the body CoM whatever the masses, and there is nothing to move
+    base = AerobatParams.paper_2021()
     sim = Simulator(base, num_robots=2)
     heavy = base.replace(
         {"linkage.offset_x": base.ks_plane_x, "mass.balance": None,

@@ -28,7 +28,8 @@ def corners(sim: Simulator) -> np.ndarray:
 def fly(model: str, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(lengths (17, 4), RMS (17, 2) deg, diverged (17,), max |omega| (17,) rad/s) of 0.5 s
     flights sampled every ``step`` s (a multiple of the model's dt)."""
-    p = AerobatParams.paper_2021().replace({"coupling.model": model})
+    # the preset writes out the rigid coupling's 2.5 ms step; None takes the model's own
+    p = AerobatParams.paper_2021().replace({"coupling.model": model, "sim.dt": None})
     lens = corners(Simulator(p))
     sim = Simulator(p, num_robots=len(lens), parallel=True)
     sim.reset(fdc_lengths=lens)
@@ -54,7 +55,7 @@ def main() -> None:
     p = AerobatParams.paper_2021()
     lens, rms, div, rate = fly("spring", 0.002)
     worst = int(np.argmax(rms[:16, 1]))
-    spring_dt = AerobatParams.paper_2021().replace({"coupling.model": "spring"}).dt
+    spring_dt = AerobatParams.paper_2021().replace({"coupling.model": "spring", "sim.dt": None}).dt
     print(f"spring coupling, dt {spring_dt:.3g} s;"
           f" corners as ({', '.join(FDC_NAMES)})")  # fmt: skip
     print("| corner | humerus RMS (deg) | radius RMS (deg) | diverged | max body rate (rad/s) |")

@@ -1,5 +1,5 @@
 """The numbers of docs/flight_physics.md's "Why the open loop cannot drift slowly" and its trim
-paragraph, on the default model.
+paragraph, on the v1 robot.
 
     python tools/open_loop_argument.py
 

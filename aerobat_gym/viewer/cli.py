@@ -61,9 +61,9 @@ def parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--seed", type=_seed, default=1000, help="episode seed (default %(default)s)")
     p.add_argument(
-        "--model", choices=MODELS, default="paper_2021",
-        help="AerobatParams preset (default %(default)s, the v1 tasks' model; as_built has "
-        "feathering plates)",
+        "--model", choices=MODELS, default=None,
+        help="AerobatParams preset (default: the task's, paper_2021 for v1 and as_built for v2; "
+        "as_built has feathering plates)",
     )  # fmt: skip
     p.add_argument("--flight", type=Path, help="watch this recorded flight (.npz) instead")
     p.add_argument("--save", type=Path, help="also write the recorded flight to this .npz")
@@ -115,18 +115,18 @@ def record(args: argparse.Namespace) -> Flight:
     import gymnasium as gym
 
     import aerobat_gym  # noqa: F401  (registers the tasks)
-    from aerobat_gym.params import AerobatParams
 
-    params = getattr(AerobatParams, args.model)()
+    kwargs = {} if args.model is None else {"model": args.model}
     try:
-        env = gym.make(args.env, params=params)
+        env = gym.make(args.env, **kwargs)
     except gym.error.Error as exc:
         raise SystemExit(f"--env {args.env!r} is invalid: {exc}") from None
+    model = env.unwrapped.model
     try:
         policy, label = _policy(env, args.policy, args.env, args.trust_pickle)
-        print(f"flying {args.env} with {label}, seed {args.seed}, model {args.model} ...",
+        print(f"flying {args.env} with {label}, seed {args.seed}, model {model} ...",
               flush=True)  # fmt: skip
-        return record_flight(env, policy, args.seed, label, args.model)
+        return record_flight(env, policy, args.seed, label, model)
     finally:
         env.close()
 

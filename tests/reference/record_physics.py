@@ -43,7 +43,8 @@ CASES = {
 
 
 def _params(overrides: dict) -> AerobatParams:
-    return AerobatParams().replace(overrides)
+    """The case's overrides on the v1 robot (the defaults when the cases were recorded)."""
+    return AerobatParams.paper_2021().replace(overrides)
 
 
 def _randomized_robot(base: AerobatParams) -> AerobatParams:
