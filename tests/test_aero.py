@@ -224,7 +224,7 @@ def test_element_forces_match_the_reference(params, angles, wind) -> None:
 def test_a_hovering_stroke_gives_a_force_along_the_normal_only() -> None:
     # with the body still the wings move in the body y-z plane, perpendicular to the chord:
     # every element sits at alpha = 90 deg and the force has no chordwise part
-    res = evaluate_aero([0.2, -0.1, 0.2, -0.1], [20.0, -30.0, 20.0, -30.0])
+    res = evaluate_aero([0.2, -0.1, 0.2, -0.1], [20.0, -30.0, 20.0, -30.0], params=PARAMS)
     np.testing.assert_allclose(res.alpha, math.pi / 2, atol=1e-12)
     assert np.max(np.abs(res.element_forces_body[..., 0])) == 0.0
     table = element_table(PARAMS.aero)
@@ -544,7 +544,7 @@ def test_moment_is_sum_of_r_cross_f() -> None:
 def test_element_points_follow_the_wing() -> None:
     lp = PARAMS.linkage
     th_h, th_r = 0.3, -0.4
-    res = evaluate_aero([th_h, th_r, th_h, th_r], wind_world=[0.0, 0.0, -2.0])
+    res = evaluate_aero([th_h, th_r, th_h, th_r], wind_world=[0.0, 0.0, -2.0], params=PARAMS)
     t = element_table(PARAMS.aero)
     s3, c3 = math.sin(lp.alpha3), math.cos(lp.alpha3)
     p5 = np.array(lp.P5)

@@ -21,23 +21,23 @@ from aerobat_gym.params import AerobatParams
 from aerobat_gym.studies.reproduction import flight_metrics, fly
 
 FINE_RIGID = {"sim.dt": 6.25e-4}
-SHIPPED = AerobatParams().pitch_control  # the shipped eq. (8) values
+SHIPPED = AerobatParams.paper_2021().pitch_control  # the shipped eq. (8) values
 STIFF = 16.0  # spring stiffness over the defaults (damping with its square root: same ratio)
 STIFF_SPRING = {
     "coupling.model": "spring",
     "sim.dt": 1.0 / 24000.0,
-    **AerobatParams().coupling.stiffened(STIFF),
+    **AerobatParams.paper_2021().coupling.stiffened(STIFF),
 }
 
 
 def _closed_loop(overrides: dict):
-    p = AerobatParams().replace(overrides)
+    p = AerobatParams.paper_2021().replace(overrides)
     m = flight_metrics(fly(SHIPPED.l_ref_zp, SHIPPED.K_c, SHIPPED.pitch_ref, 5.0, params=p), p)
     return float(np.mean(m.hold_window_range_deg)), m.sink_rate, m.forward_speed
 
 
 def test_spring_defaults_are_those_the_stiff_case_scales() -> None:
-    c = AerobatParams().coupling
+    c = AerobatParams.paper_2021().coupling
     assert (c.k_joint4, c.k_joint10, c.c_joint4, c.c_joint10) == (2.0e4, 6.0e3, 4.0, 1.2)
     assert STIFF_SPRING["coupling.k_joint4"] == 2.0e4 * STIFF
     assert STIFF_SPRING["coupling.c_joint10"] == 1.2 * math.sqrt(STIFF)
@@ -71,7 +71,7 @@ def _baseline_episodes(overrides: dict, seeds) -> tuple[np.ndarray, np.ndarray]:
     import aerobat_gym  # noqa: F401  (registers the tasks)
     from agents.baseline import BaselinePolicy
 
-    env = gym.make("Aerobat/PitchHold-v1", params=AerobatParams().replace(overrides))
+    env = gym.make("Aerobat/PitchHold-v1", params=AerobatParams.paper_2021().replace(overrides))
     pol = BaselinePolicy.for_env(env)
     pitch, vz = [], []
     for seed in seeds:

@@ -50,7 +50,18 @@ G = 9.81
 #: crank.freq_hz must be > 0; 1e-300 Hz gives omega_ref ~ 6e-300 rad/s: the crank (and with it
 #: the KS) is still to round-off, with no switch added to the library
 CRANK_HELD = {"crank.freq_hz": 1e-300}
-FREE = {"world.gravity": 0.0, "aero.enabled": False}
+#: No air: the wings' aerodynamics and the body's drag (which acts whatever aero.enabled says;
+#: the default robot has the streamlined body's). Its feathering plates see no load without air.
+AIR_OFF = {
+    "aero.enabled": False,
+    "body_drag.cda_axial": 0.0,
+    "body_drag.cda_y": 0.0,
+    "body_drag.cda_z": 0.0,
+}
+FREE = {"world.gravity": 0.0, **AIR_OFF}
+#: Smooth FDC motion: the default micro servo's rate limit makes the FDC acceleration jump where
+#: it engages, and RK4 loses its order at those kinks (tests/test_rigid.py has the numbers).
+NO_RATE_LIMIT = {"fdc.v_max": math.inf}
 
 
 SPRING = {"coupling.model": "spring"}
@@ -160,7 +171,7 @@ def _u(s):
 def _momentum_drift(dt, duration=1.0, samples=20):
     """Max relative drift of linear and angular momentum, gravity and air off, dampers on, wings
     flapping at the default crank, with an FDC step halfway (so the rheonomic L3c' terms act)."""
-    sim = Simulator(_params({**FREE, "sim.dt": dt}))
+    sim = Simulator(_params({**FREE, **NO_RATE_LIMIT, "sim.dt": dt}))
     sim.reset(velocity_world=(0.3, 0.1, -0.2), omega_body=(1.0, -2.0, 0.5), crank_angle=0.3)
     P0, L0 = sim.linear_momentum()[0], sim.angular_momentum()[0]
     refs_late = sim.fdc_min + np.array([0.7, 0.3, 0.6, 0.4]) * (sim.fdc_max - sim.fdc_min)
@@ -171,8 +182,11 @@ def _momentum_drift(dt, duration=1.0, samples=20):
         dP = max(dP, np.linalg.norm(sim.linear_momentum()[0] - P0) / np.linalg.norm(P0))
         dL = max(dL, np.linalg.norm(sim.angular_momentum()[0] - L0) / np.linalg.norm(L0))
     assert not sim.diverged()[0]
-    # the FDCs really moved, the wings really flapped
-    assert np.allclose(sim.fdc_lengths()[0, :4], refs_late, atol=1e-6)
+    # the FDCs really moved (the default micro servo covers most of the way in the half
+    # second), the wings really flapped
+    nominal = np.asarray(sim.fdc_nominal)
+    moved = np.abs(sim.fdc_lengths()[0, :4] - nominal) / np.abs(refs_late - nominal)
+    assert np.all(moved > 0.9), moved
     return dP, dL
 
 
@@ -194,7 +208,7 @@ def test_momentum_drift_converges_at_fourth_order():
 # 2. energy conservation, crank held
 def _energy_drift(dt, gravity, duration=0.5, samples=50):
     """Max |E - E0| / max T: dampers and air off, crank held, wings started off the KS."""
-    p = _params({"world.gravity": gravity, "aero.enabled": False, "coupling.dampers": False,
+    p = _params({"world.gravity": gravity, **AIR_OFF, "coupling.dampers": False,
                  "sim.dt": dt, **CRANK_HELD})  # fmt: skip
     sim = Simulator(p)
     sim.reset(velocity_world=(0.3, 0.1, -0.2), omega_body=(1.0, -2.0, 0.5), pitch=0.3, roll=0.2,
@@ -340,7 +354,7 @@ def test_kinetic_energy_matches_finite_differences_of_poses():
 def test_static_forces_are_minus_grad_potential():
     """At rest (u = 0) with dampers and air off, f = Q = -dV/dq, V = gravity + springs from
     energetics(); derivatives by central differences, attitude perturbed as R exp([eta]x)."""
-    p = _params({"aero.enabled": False, "coupling.dampers": False})
+    p = _params({**AIR_OFF, "coupling.dampers": False})
     k = Kernels(p)
     rng = np.random.default_rng(6)
     h = 1e-6
@@ -377,7 +391,7 @@ def test_velocity_terms_match_lagrangian_form():
     and M u' = f, so f = -M' u + (0, dT/dth, d_R T - omega x (M u)[w]); M' u and the partial
     derivatives by central differences of M. Any wrong Coriolis, centripetal or gyroscopic
     term fails this."""
-    p = _params()
+    p = _params(AIR_OFF)  # the body's drag is a load of its own (tests/test_body_drag.py)
     k = Kernels(p)
     mp_free = k.mp.copy()
     mp_free[[MP.gravity, MP.k_joint4, MP.k_joint10, MP.c_joint4, MP.c_joint10, MP.aero_on]] = 0.0
@@ -433,10 +447,12 @@ def _system_com(sim, kern):
 def test_momentum_rates_equal_external_loads_with_air():
     """Newton-Euler for the whole robot in flapping flight with air and gravity on:
     dP/dt = m g + sum F_k and dL_c/dt = sum (x_k - x_c) x F_k over the strip forces (from
-    aero.evaluate_aero at the simulated state). Momentum rates by a 5-point stencil over single
-    steps of the simulation. Catches a wrong virtual-work mapping of the air loads."""
+    aero.evaluate_aero at the simulated state, with its plates' feathering and the inflow the
+    wings see on top of the wind). Momentum rates by a 5-point stencil over single steps of the
+    simulation. Catches a wrong virtual-work mapping of the air loads. The body's drag is off:
+    its loads are tested in tests/test_body_drag.py."""
     dt = 2.5e-5
-    p = _params({"sim.dt": dt})
+    p = _params({"sim.dt": dt, **AIR_OFF, "aero.enabled": True})
     kern = Kernels(p)
     sim = Simulator(p)
     sim.reset(pitch=0.4, velocity_world=(1.0, 0.2, 0.3), omega_body=(0.5, -1.0, 2.0))
@@ -452,6 +468,7 @@ def test_momentum_rates_equal_external_loads_with_air():
                 R = s[it.S.R_world_body : it.S.R_world_body + 9].reshape(3, 3)
                 lens = s[it.S.fdc_lengths : it.S.fdc_lengths + 8].reshape(2, 4)
                 lensd = s[it.S.fdc_rates : it.S.fdc_rates + 8].reshape(2, 4)
+                inflow_world = R @ s[it.S.inflow_velocity : it.S.inflow_velocity + 3]
                 a = evaluate_aero(
                     s[it.S.wing_angles : it.S.wing_angles + 4],
                     s[it.S.wing_rates : it.S.wing_rates + 4],
@@ -460,8 +477,10 @@ def test_momentum_rates_equal_external_loads_with_air():
                     s[it.S.velocity : it.S.velocity + 3],
                     s[it.S.omega_body : it.S.omega_body + 3],
                     R,
-                    (0.5, -1.0, 0.2),
+                    np.array([0.5, -1.0, 0.2]) + inflow_world,
                     p,
+                    feather_angles=s[it.S.feather_angles : it.S.feather_angles + 4],
+                    feather_rates=s[it.S.feather_rates : it.S.feather_rates + 4],
                 )
                 F_world = (R @ a.element_forces_body.reshape(-1, 3).T).T
                 x_k = (
@@ -487,7 +506,7 @@ def test_momentum_rates_equal_external_loads_with_air():
 
 # 6. free fall
 def test_free_fall():
-    p = _params({"aero.enabled": False, **CRANK_HELD})
+    p = _params({**AIR_OFF, **CRANK_HELD})
     sim = Simulator(p)
     v0 = np.array([0.5, -0.2, 1.0])
     sim.reset(pitch=0.3, roll=-0.5, yaw=0.2, velocity_world=v0, crank_angle=1.0)
@@ -725,7 +744,12 @@ def test_divergence_is_reported_not_propagated():
     ref_sim.step(ref_sim.fdc_nominal, 0.01)
     assert sim.diverged().tolist() == [False, True, False]
     assert sim.status()[1] != 0 and sim.status()[0] == 0
-    assert "angular rate" in sim.status_reason(1)
+    # the first limit it passes: on the v1 robot its rate; on the robot as built (the default)
+    # its feathering plates, loaded by the spin, throw it past the speed limit within the step
+    assert sim.status_reason(1) in (
+        "body angular rate above SimParams.max_rate",
+        "body speed above SimParams.max_speed",
+    )
     assert sim.status_reason(0) == "ok"
     # robot 2: a state whose next step overflows to non-finite numbers
     s = sim.get_state()

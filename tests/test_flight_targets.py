@@ -16,6 +16,12 @@ from aerobat_gym.studies.reproduction.flights import fly
 # stiffness 0.04 N m/rad, its zero path (m) and gains (m/rad) from the calibration budget
 AS_BUILT_ZP = np.array([8.9956, 6.3118, 10.9351, 10.1395]) * 1e-3
 AS_BUILT_KC = np.array([-0.12296, -0.34975, 0.32307, 0.32061])
+#: that point on the robot as built (the defaults carry the calibration's provisional values)
+FIRST_POINT = {
+    "mass.balance": -0.022,
+    "feathering.stiffness_radius": 0.04,
+    "feathering.stiffness_humerus": 0.002,
+}
 
 
 def _targets(p, zp, kc, duration=5.0):
@@ -38,7 +44,7 @@ def test_the_v1_hold_is_a_tail_first_dive_on_the_box():
 
 
 def test_the_as_built_loop_flies_nose_first_but_bang_bang():
-    p = AerobatParams.as_built()
+    p = AerobatParams.as_built(**FIRST_POINT)
     cm, t = _targets(p, AS_BUILT_ZP, AS_BUILT_KC)
     assert cm.forward_speed_body > 0.5
     assert cm.flow_angle_deg > 30.0

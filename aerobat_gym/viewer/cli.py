@@ -121,7 +121,12 @@ def record(args: argparse.Namespace) -> Flight:
         env = gym.make(args.env, **kwargs)
     except gym.error.Error as exc:
         raise SystemExit(f"--env {args.env!r} is invalid: {exc}") from None
-    model = env.unwrapped.model
+    from aerobat_gym.envs.base import AerobatEnv
+
+    if not isinstance(env.unwrapped, AerobatEnv):
+        env.close()
+        raise SystemExit(f"--env {args.env!r} is not an Aerobat task")
+    model = env.unwrapped.model  # the task's, or --model's
     try:
         policy, label = _policy(env, args.policy, args.env, args.trust_pickle)
         print(f"flying {args.env} with {label}, seed {args.seed}, model {model} ...",
