@@ -23,7 +23,8 @@ from aerobat_gym.physics.simulator import InitialStateNoise
 DEG = math.pi / 180.0
 
 #: The shipped pitch controller's values (``AerobatParams().pitch_control``), from which the
-#: tasks take their reference, reference range and reward scales.
+#: tasks take their reference, reference range and reward scales: the paper's task, the same
+#: on both models (``AerobatParams.paper_2021()`` differs only in the zero path and gains).
 _SHIPPED = PitchControlParams()
 
 #: Scales of the eq. (9) terms at which each weighted term equals 1 per second: those of the
