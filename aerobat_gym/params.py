@@ -138,33 +138,33 @@ def _finite(obj: Any, *names: str) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# The as-built robot's calibrated values, PROVISIONAL: the as-built calibration
-# (``python -m aerobat_gym.studies.calibration --model as_built``) that fixes them is recorded in
-# docs/calibration_as_built.md. They are the defaults of MassParams.balance, the
-# FeatheringParams stiffnesses and PitchControlParams' zero path and gains, so the default
-# robot (AerobatParams(), the v2 tasks) changes with them; the v1 robot
-# (AerobatParams.paper_2021()) writes out its own values and does not.
+# The as-built robot's calibrated values: the chosen point of the as-built calibration
+# (``python -m aerobat_gym.studies.calibration --model as_built --budget full --seed 0``,
+# recorded in docs/calibration_as_built.md and docs/data/calibration/as-built/). They are the
+# defaults of MassParams.balance, the FeatheringParams stiffnesses and PitchControlParams' zero
+# path and gains, so the default robot (AerobatParams(), the v2 tasks) changes with them; the
+# v1 robot (AerobatParams.paper_2021()) writes out its own values and does not.
 
 #: System CoM ahead of the wing line, m [docs/calibration_as_built.md].
 AS_BUILT_BALANCE = 0.0
 #: Radius plate's feathering stiffness, N m/rad [docs/calibration_as_built.md].
-AS_BUILT_STIFFNESS_RADIUS = 0.09
+AS_BUILT_STIFFNESS_RADIUS = 0.06
 #: Humerus plate's stiffness, N m/rad: 1/20 of the radius plate's, the same Cauchy number at
 #: its speed and span (docs/feathering.md), as the calibration grid ties them.
 AS_BUILT_STIFFNESS_HUMERUS = (1.0 / 20.0) * AS_BUILT_STIFFNESS_RADIUS
 #: Zero-path FDC lengths l_ref,zp (L3b, L3c, L5a, L5b), m [docs/calibration_as_built.md].
 AS_BUILT_L_REF_ZP: tuple[float, float, float, float] = (
-    8.521892334970984e-3,
-    7.249847063105941e-3,
-    10.903617796140631e-3,
-    10.577126512646657e-3,
+    0.01078491484638191,
+    0.006719843275942371,
+    0.011665319923107553,
+    0.010210931023380622,
 )
 #: Eq. (8) gains K_c (L3b, L3c, L5a, L5b), m/rad, at 33 deg [docs/calibration_as_built.md].
 AS_BUILT_K_C: tuple[float, float, float, float] = (
-    0.012915561155408756,
-    0.0022001162887146284,
-    -0.007508020078075321,
-    -0.0032859153736173527,
+    0.01674497642634219,
+    0.009004963180348931,
+    -0.010763930114212415,
+    0.00028900731681371966,
 )
 # ---------------------------------------------------------------------------------------------
 
