@@ -119,3 +119,25 @@ def test_hover_authority_over_the_box_corners() -> None:
     lifting = lift >= 0.8 * weight
     assert lifting.any()
     assert np.all(moment[lifting] > 0.0)
+
+
+def test_trim_map_leaves_a_gap_where_the_held_inflow_has_no_fixed_point(monkeypatch) -> None:
+    """A (pitch, speed) cell whose held-body inflow iteration finds no fixed point is NaN in the
+    map (None in its JSON), and the other cells are computed."""
+    import json
+
+    from aerobat_gym.physics.loads import InflowConvergenceError
+    from aerobat_gym.studies.reproduction import trim
+
+    real = trim.held_body_loads
+
+    def held(cycle, *, pitch, v_world, params):
+        if v_world[0] < -1.0:
+            raise InflowConvergenceError("no fixed point (test)")
+        return real(cycle, pitch=pitch, v_world=v_world, params=params)
+
+    monkeypatch.setattr(trim, "held_body_loads", held)
+    tm = trim.trim_map(SHIPPED.l_ref_zp, (0.0, 30.0), (-2.0, 0.0), params=P, num_points=8)
+    assert np.all(np.isnan(tm.lift[0, 0])) and np.all(np.isfinite(tm.lift[0, 1]))
+    d = json.loads(json.dumps(tm.to_dict()))
+    assert d["lift_mN"][0][0] == [None, None] and None not in d["lift_mN"][0][1]

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from aerobat_gym.params import FDC_NAMES, AerobatParams
-from aerobat_gym.physics.loads import held_body_loads, wing_cycle
+from aerobat_gym.physics.loads import InflowConvergenceError, held_body_loads, wing_cycle
 
 
 def box_loads(p: AerobatParams, points: int) -> dict[tuple[int, ...], tuple[float, float, float]]:
@@ -34,7 +34,7 @@ def box_loads(p: AerobatParams, points: int) -> dict[tuple[int, ...], tuple[floa
         lengths = np.array([levels[j][i] for i, j in enumerate(idx)])
         try:
             c = held_body_loads(wing_cycle(lengths, p, points), params=p)
-        except RuntimeError as exc:  # the held body's inflow found no fixed point
+        except InflowConvergenceError as exc:  # the held body's inflow found no fixed point
             print(f"setting {idx}: {exc}")
             continue
         out[idx] = (c.mean_force_world[0], c.mean_force_world[2], c.pitch_moment_nose_up)

@@ -136,6 +136,12 @@ class CycleLoads:
         return -float(self.mean_moment_com_body[1])
 
 
+class InflowConvergenceError(RuntimeError):
+    """The held body's inflow iteration found no fixed point (near the plates' feathering
+    resonance, or where the flow through the stroke disk turns over): no cycle-mean loads
+    exist there for a body held still."""
+
+
 def held_body_loads(
     cycle: WingCycle,
     *,
@@ -210,7 +216,7 @@ def held_body_loads(
             inflow = inflow + relax * residual
             loads = cycle_loads()
         else:
-            raise RuntimeError(
+            raise InflowConvergenceError(
                 f"held_body_loads: the inflow did not converge in {INFLOW_ITERATIONS} "
                 f"iterations (last {inflow.tolist()} m/s)"
             )

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from aerobat_gym.params import AerobatParams
-from aerobat_gym.physics.loads import held_body_loads, wing_cycle
+from aerobat_gym.physics.loads import InflowConvergenceError, held_body_loads, wing_cycle
 
 from .flight_metrics import LIMIT_CYCLE_TOL, flight_metrics
 from .flights import fly
@@ -134,11 +134,16 @@ class TrimMap:
             "pitch_deg": self.pitch_deg.tolist(),
             "speed_m_s": self.speed.tolist(),
             "climb_m_s": self.climb.tolist(),
-            "lift_mN": (self.lift * 1e3).tolist(),
-            "forward_force_mN": (self.forward_force * 1e3).tolist(),
-            "pitch_moment_nose_up_about_com_mNm": (self.pitch_moment_up * 1e3).tolist(),
+            "lift_mN": _nan_to_none(self.lift * 1e3),
+            "forward_force_mN": _nan_to_none(self.forward_force * 1e3),
+            "pitch_moment_nose_up_about_com_mNm": _nan_to_none(self.pitch_moment_up * 1e3),
             "weight_mN": self.weight * 1e3,
         }
+
+
+def _nan_to_none(a: np.ndarray) -> list[Any]:
+    """Nested lists of ``a`` with NaN as None (JSON has no NaN)."""
+    return np.where(np.isnan(a), None, a).tolist()
 
 
 def trim_map(
@@ -153,7 +158,8 @@ def trim_map(
     """Cycle-mean loads over a (climb, speed, pitch) grid at constant FDC lengths, with the body
     held at R(pitch) moving at v_world = (speed, 0, climb) without rotating, and the moment about
     the instantaneous system CoM. Within-wingbeat body motion is left out: this is the
-    quasi-steady trim picture."""
+    quasi-steady trim picture. Where the held body's inflow has no fixed point
+    (:class:`~aerobat_gym.physics.loads.InflowConvergenceError`) the three loads are NaN."""
     p = params or AerobatParams()
     lens = np.asarray(fdc_lengths, dtype=float)
     cycle = wing_cycle(lens, p, num_points)
@@ -165,9 +171,13 @@ def trim_map(
     for c, vz in enumerate(climbs):
         for s, vx in enumerate(speeds):
             for j, th in enumerate(pitches):
-                loads = held_body_loads(
-                    cycle, pitch=math.radians(th), v_world=(vx, 0.0, vz), params=p
-                )
+                try:
+                    loads = held_body_loads(
+                        cycle, pitch=math.radians(th), v_world=(vx, 0.0, vz), params=p
+                    )
+                except InflowConvergenceError:  # no held-body loads there: a gap in the map
+                    lift[c, s, j] = fwd[c, s, j] = mom[c, s, j] = math.nan
+                    continue
                 f = loads.mean_force_world
                 lift[c, s, j], fwd[c, s, j] = f[2], f[0]
                 mom[c, s, j] = loads.pitch_moment_nose_up
