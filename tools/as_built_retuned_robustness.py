@@ -1,0 +1,81 @@
+"""Robustness with re-tuned controllers: the paper's procedure run again on each perturbed robot.
+
+    python tools/as_built_retuned_robustness.py results/calibration-as-built-seed0/calibration.json
+        --out docs/data/calibration/as-built/retuned.jsonl [--only "plate chord -10 %" ...]
+
+The calibration's sensitivity table keeps the chosen point's zero path and gains fixed under
+each one-at-a-time perturbation (``PERTURBATIONS["as_built"]``). Here each perturbed robot gets
+its own: the zero-path and gain searches of the as-built calibration budget
+(``CALIBRATION_BUDGETS["as_built"]``, seed 0) run on it, and the targets are judged on the
+result. One JSON line per perturbation is appended to ``--out`` as it finishes (a line already
+there is skipped, so an interrupted run continues). About 5 min per perturbation on an idle
+2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from aerobat_gym.studies.calibration import PointResult
+from aerobat_gym.studies.calibration.grid import CALIBRATION_BUDGETS
+from aerobat_gym.studies.calibration.sensitivity import PERTURBATIONS
+from aerobat_gym.studies.reproduction import run_reproduction
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("calibration", type=Path, help="a calibration.json of the as-built model")
+    ap.add_argument("--out", type=Path, required=True, help="JSON-lines file to append to")
+    ap.add_argument("--only", nargs="*", default=None, help="perturbation labels to run")
+    args = ap.parse_args(argv)
+    data = json.loads(args.calibration.read_text(encoding="utf-8"))
+    if data.get("model") != "as_built":
+        raise SystemExit(f"{args.calibration}: model {data.get('model')!r}; valid: 'as_built'")
+    chosen = PointResult.from_dict(data["chosen"], model="as_built")
+    base = chosen.params()
+    perts = PERTURBATIONS["as_built"]
+    labels = [p.label for p in perts]
+    if args.only is not None:
+        bad = sorted(set(args.only) - set(labels))
+        if bad:
+            raise SystemExit(f"--only {bad}: valid labels {labels}")
+        perts = tuple(p for p in perts if p.label in args.only)
+    done = set()
+    if args.out.exists():
+        done = {json.loads(line)["label"] for line in args.out.read_text().splitlines() if line}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    for pert in perts:
+        if pert.label in done:
+            print(f"{pert.label}: done already")
+            continue
+        ov = pert.overrides(base)
+        t0 = time.perf_counter()
+        rep = run_reproduction(CALIBRATION_BUDGETS["as_built"], seed=0, params=base.replace(ov))
+        cm = rep.closed_metrics
+        line = {
+            "label": pert.label,
+            "overrides": {k: v for k, v in ov.items() if isinstance(v, (int, float, str))},
+            "targets_met": rep.targets_met,
+            "targets": [t.to_dict() for t in rep.targets],
+            "held": bool(cm.held),
+            "hold_window_range_deg": list(cm.hold_window_range_deg),
+            "transient_s": cm.transient_s,
+            "sink_rate_m_s": cm.sink_rate,
+            "forward_speed_body_m_s": cm.forward_speed_body,
+            "l_ref_zp_mm": (rep.l_ref_zp * 1e3).tolist(),
+            "K_c_m_per_rad": rep.K_c.tolist(),
+            "wall_s": time.perf_counter() - t0,
+        }
+        with args.out.open("a", encoding="utf-8") as f:
+            f.write(json.dumps(line) + "\n")
+        lo, hi = cm.hold_window_range_deg
+        print(f"{pert.label}: {rep.targets_met}/{len(rep.targets)} targets, hold {lo:.1f}-{hi:.1f}"
+              f" deg, {'held' if cm.held else 'not held'} ({line['wall_s']:.0f} s)")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
