@@ -36,12 +36,17 @@ ENV_IDS: dict[str, tuple[str, int, str]] = {
     "Aerobat/AttitudeHold-v2": ("AttitudeHold", 250, "as_built"),
 }
 
+#: The start of each version's episodes where it is not the classes' default (at rest, the
+#: v1 tasks): the v2 tasks start in flight, from the launch table (aerobat_gym/envs/launch.py).
+VERSION_START: dict[str, str] = {"v2": "flight"}
+
 for _id, (_stem, _steps, _model) in ENV_IDS.items():
     if _id not in registry:
+        _start = VERSION_START.get(_id.rsplit("-", 1)[1])
         register(
             id=_id,
             entry_point=f"aerobat_gym.envs:{_stem}Env",
             vector_entry_point=f"aerobat_gym.envs:{_stem}VectorEnv",
             max_episode_steps=_steps,
-            kwargs={"model": _model},
+            kwargs={"model": _model, **({"start": _start} if _start else {})},
         )

@@ -251,6 +251,11 @@ def _default_initial() -> InitialStateNoise:
     )
 
 
+#: Where an episode starts (:attr:`TaskConfig.start`): ``"flight"``, a hand launch from a row of
+#: the launch table (the eq. (8) closed loop's limit cycle, :mod:`aerobat_gym.envs.launch`),
+#: or ``"rest"``, the robot at rest at the reference.
+START_MODES = ("flight", "rest")
+
 #: Longest episode, s: one day (at 50 Hz, 4.3 million steps).
 MAX_EPISODE_SECONDS = 86400.0
 #: Fastest control rate, Hz (the physics step must still divide its period).
@@ -277,8 +282,14 @@ class TaskConfig:
         roll_ref: roll (bank) reference, rad, in [-pi/2, pi/2] (AttitudeHold).
         reference_steps: if set, the pitch reference starts uniform in the range and steps.
         gusts: if set, the gust model; its shortest duration is at least the control period.
+        start: ``"rest"`` (the v1 tasks): the robot at rest at (pitch_ref, roll_ref), FDCs at
+            the zero path, spread by ``initial``; ``"flight"`` (the v2 tasks): a launch row of
+            the trimmed flight nearest the reference (:mod:`aerobat_gym.envs.launch`), spread
+            by ``initial`` times :data:`~aerobat_gym.envs.launch.FLIGHT_NOISE_SCALE`.
         initial: spread of the initial state around (pitch_ref, roll_ref, yaw 0, at rest),
-            uniform in +- each value; crank phase uniform if ``crank_phase``.
+            uniform in +- each value; crank phase uniform if ``crank_phase``. In flight it
+            spreads the launch row (its yaw and crank-phase parts unused: a launch starts
+            heading along +x at its row's crank phase).
         reward: reward weights.
         pitch_error_limit: terminate when |pitch_ref - pitch| exceeds it, rad, in (0, pi].
         roll_limit: terminate when |bank| (|roll_ref - bank| with ``hold_roll``) exceeds it,
@@ -299,6 +310,7 @@ class TaskConfig:
     roll_ref: float = 0.0
     reference_steps: ReferenceSteps | None = None
     gusts: GustModel | None = None
+    start: str = "rest"
     initial: InitialStateNoise = field(default_factory=_default_initial)
     reward: RewardWeights = field(default_factory=RewardWeights)
     pitch_error_limit: float = 90.0 * DEG
@@ -321,6 +333,10 @@ class TaskConfig:
         )  # fmt: skip
         _set(self, "episode_seconds", seconds)
         flag(self.per_wing, "TaskConfig.per_wing")
+        if not (isinstance(self.start, str) and self.start in START_MODES):
+            raise ValueError(
+                f"start = {self.start!r} is invalid; valid: one of {list(START_MODES)}"
+            )
         flag(self.hold_roll, "TaskConfig.hold_roll")
         # the pitch is unfolded (so3.pitch_of): references up to +-pi
         _set(self, "pitch_ref", number(self.pitch_ref, "pitch_ref", -math.pi, math.pi, unit="rad"))

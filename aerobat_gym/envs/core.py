@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from aerobat_gym.envs import kernels as K
+from aerobat_gym.envs import launch
 from aerobat_gym.envs.config import TaskConfig, number
 from aerobat_gym.layout import NamedView
 from aerobat_gym.params import AerobatParams
@@ -128,6 +129,8 @@ class AerobatBatch:
         self.obs_names = self.observation.names()
         self.obs_high = self._observation_bounds()
         self.obs_low = -self.obs_high
+        #: The launch table of a flight start (None for a start at rest).
+        self.launch_table = launch.shipped_table() if task.start == "flight" else None
         self._pack_task_constants(n_sub)
         self._init_task_state(l0)
 
@@ -239,6 +242,12 @@ class AerobatBatch:
             options: None, or {"pitch_ref": rad} to fix the initial pitch reference
                 (|.| <= pi: the pitch is unfolded).
 
+        A start at rest puts each robot at rest at its reference spread by the task's
+        ``initial`` noise; a flight start (``task.start == "flight"``) a launch row of the
+        trimmed flight nearest the reference (:func:`~aerobat_gym.envs.launch.flight_states`),
+        its FDC references held as the previous action, and reports the row
+        (``launch_row``) and its trimmed pitch (``launch_pitch_trim``, rad) in the info.
+
         Returns:
             (len(rows), D) float32 observations and the reset info (arrays over ``rows``).
         """
@@ -261,6 +270,9 @@ class AerobatBatch:
         ini = task.initial
         ts = K.TASK_STATE.named(self._ts)
         init = np.empty((m, 12))  # roll, pitch, yaw, crank, omega (3), velocity (3), unused
+        flight = self.launch_table is not None
+        picks = np.zeros(m, dtype=np.int64)  # a flight start's launch rows and draws
+        draws = np.zeros((m, 9))
         for j, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
             # 1. domain randomization
             if dr is not None:
@@ -286,6 +298,10 @@ class AerobatBatch:
                 ts.gust_start[i] = rng.uniform(*task.gusts.gap)
                 self._draw_gust_shape(int(i), rng)
             # 3. initial state
+            if flight:
+                picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
+                draws[j] = rng.uniform(-1.0, 1.0, size=9)
+                continue
             u = rng.uniform(-1.0, 1.0, size=9)
             crank = rng.uniform(-math.pi, math.pi) if ini.crank_phase else -0.5 * math.pi
             init[j, 0] = ts.roll_ref[i] + ini.roll * u[1]
@@ -294,17 +310,26 @@ class AerobatBatch:
             init[j, 3] = crank
             init[j, 4:7] = ini.omega * u[3:6]
             init[j, 7:10] = ini.velocity * u[6:9]
-        self.sim.reset_robots(
-            rows, roll=init[:, 0], pitch=init[:, 1], yaw=init[:, 2], crank_angle=init[:, 3],
-            omega_body=init[:, 4:7], velocity_world=init[:, 7:10],
-            fdc_lengths=np.broadcast_to(self.initial_fdc, (m, self.num_refs)),
-        )  # fmt: skip
         k = self.num_refs
+        if flight:
+            states, held = launch.flight_states(
+                self.launch_table, picks, draws, ini, ts.roll_ref[rows], self.params
+            )
+            held = held[:, :k]
+            self.sim.set_robot_states(rows, states, fdc_references=held)
+            ts.prev_action[rows, :k] = np.clip((held - self._mid) / self._half_span, -1.0, 1.0)
+            ts.refs[rows, :k] = held
+        else:
+            self.sim.reset_robots(
+                rows, roll=init[:, 0], pitch=init[:, 1], yaw=init[:, 2], crank_angle=init[:, 3],
+                omega_body=init[:, 4:7], velocity_world=init[:, 7:10],
+                fdc_lengths=np.broadcast_to(self.initial_fdc, (m, self.num_refs)),
+            )  # fmt: skip
+            ts.prev_action[rows, :k] = self.initial_action
+            ts.refs[rows, :k] = self.initial_fdc
         counters = K.TASK_COUNTERS.named(self._ti)
         counters.steps[rows] = 0
         counters.clipped_total[rows] = 0
-        ts.prev_action[rows, :k] = self.initial_action
-        ts.refs[rows, :k] = self.initial_fdc
         ts.wind[rows] = ts.mean_wind[rows]
         self._check_events = True
         # 4. observation noise
@@ -319,6 +344,9 @@ class AerobatBatch:
                        self.obs_low, self.obs_high, obs, values)  # fmt: skip
         info = self._state_info(values)
         info.update(dr_info)
+        if flight:
+            info["launch_row"] = picks
+            info["launch_pitch_trim"] = self.launch_table.pitch_trim[picks]
         return obs, info
 
     def _draw_params(self, rng: np.random.Generator, dr) -> dict[str, float]:

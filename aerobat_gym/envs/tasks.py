@@ -119,6 +119,7 @@ ARGUMENTS: Mapping[str, tuple[str, Callable[..., Any]]] = MappingProxyType(
         "pitch_error_limit_deg": ("pitch_error_limit", _degrees(0.0, 180.0, low_open=True)),
         "roll_limit_deg": ("roll_limit", _degrees(0.0, 180.0, low_open=True)),
         "position_box": ("position_box", _as_is),
+        "start": ("start", _as_is),
         "initial_noise": ("initial", _section(InitialStateNoise, optional=False)),
         "reward_weights": ("reward", _section(RewardWeights, optional=False)),
         "sensor_noise": ("sensor_noise", _section(SensorNoise, optional=True)),

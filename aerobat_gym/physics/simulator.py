@@ -29,7 +29,7 @@ from aerobat_gym.physics import initial
 from aerobat_gym.physics import integrate as it
 from aerobat_gym.physics.aero import element_table, feather_inertia, pack_elements
 from aerobat_gym.physics.dynamics import MASS_PROPERTIES, pack_mass_properties
-from aerobat_gym.physics.linkage import GEOMETRY, LinkageError, pack_geometry
+from aerobat_gym.physics.linkage import GEOMETRY, LinkageError, ks_residual, pack_geometry
 from aerobat_gym.physics.readout import batch_energetics
 from aerobat_gym.physics.so3 import pitch_of, roll_of, yaw_of
 
@@ -39,6 +39,12 @@ MAX_STEP_DURATION = 600.0
 #: Robot-steps per compiled call within one :meth:`Simulator.step`: about 0.4 s of wall time
 #: on one core, so that Ctrl-C takes effect within a second.
 CHUNK_ROBOT_STEPS = 20_000
+#: Largest |R^T R - I| entry :meth:`Simulator.set_robot_states` accepts in a state's attitude
+#: (the integrator keeps R orthonormal to round-off, about 1e-15).
+ROTATION_TOL = 1e-9
+#: Largest KS closure residual, m, :meth:`Simulator.set_robot_states` accepts: what a step
+#: accepts from its Newton solve at the default tolerance (1e3 x ``newton_tol`` = 1e-12 m).
+KS_TOL = 1e-9
 
 
 class KernelArrays(NamedTuple):
@@ -583,6 +589,96 @@ class Simulator:
         if time is not None:
             self._steps = round(time / self.dt)
             self.time = self._steps * self.dt
+
+    def set_robot_states(self, rows, states, *, fdc_references=None) -> None:
+        """Write full states into robots ``rows`` (the others and the clock are untouched),
+        each checked to be a state the step can continue from: the way to start robots in
+        flight from recorded states (the envs' launch table).
+
+        Args:
+            rows: (M,) robot indices, distinct.
+            states: (M, STATE_SIZE) packed states (rows of :meth:`get_state`).
+            fdc_references: (M, 4|8) FDC references held until the next step, m, inside the
+                box (default: each state's FDC lengths, the left wing's in symmetric mode).
+
+        Raises:
+            ValueError: naming the robot and the check it fails: a shape or a non-finite
+                value; R_world_body not a rotation (orthonormality error over
+                :data:`ROTATION_TOL`, or a reflection); a crank angle outside [-pi, pi); an
+                FDC length outside the verified box; a KS closure residual over
+                :data:`KS_TOL` m at the state's crank angle and lengths (the stored linkage
+                pose must belong to them); a state of an opt-in mechanism (feathering,
+                inflow) that is off for that robot but nonzero.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        m = rows.shape[0] if rows.ndim == 1 else -1
+        if m < 0 or (m and (rows.min() < 0 or rows.max() >= self.num_robots)):
+            raise ValueError(f"rows must be robot indices in [0, {self.num_robots})")
+        if np.unique(rows).size != m:
+            raise ValueError(f"rows must be distinct, got {rows.tolist()}")
+        s = np.asarray(states, dtype=float)
+        if s.shape != (m, it.STATE_SIZE) or not np.isfinite(s).all():
+            raise ValueError(
+                f"states must be finite with shape ({m}, {it.STATE_SIZE}), got {s.shape}"
+                + ("" if s.shape != (m, it.STATE_SIZE) else " with non-finite values")
+            )
+        view = it.STATE.named(s)
+        R = view.R_world_body.reshape(m, 3, 3)
+        ortho = np.abs(np.einsum("mji,mjk->mik", R, R) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+        for j in np.flatnonzero((ortho > ROTATION_TOL) | (np.linalg.det(R) <= 0.0)):
+            raise ValueError(
+                f"states[{j}] (robot {rows[j]}): R_world_body is not a rotation "
+                f"(|R^T R - I| = {ortho[j]:.3g}, det {np.linalg.det(R[j]):.6g}; valid: "
+                f"orthonormal within {ROTATION_TOL:g}, det +1)"
+            )
+        crank = view.crank_angle
+        for j in np.flatnonzero((crank < -math.pi) | (crank >= math.pi)):
+            raise ValueError(
+                f"states[{j}] (robot {rows[j]}): crank_angle = {crank[j]!r} rad is outside "
+                "[-pi, pi)"
+            )
+        lens = view.fdc_lengths
+        outside = (lens < self._lo8 - 1e-12) | (lens > self._hi8 + 1e-12)
+        for j, c in np.argwhere(outside)[:1]:
+            raise ValueError(
+                f"states[{j}] (robot {rows[j]}): fdc_lengths[{c}] ({it.FDC8[c]}) = "
+                f"{lens[j, c] * 1e3:.4f} mm is outside the verified FDC box "
+                f"[{self._lo8[c] * 1e3:.4f}, {self._hi8[c] * 1e3:.4f}] mm"
+            )
+        mechanisms = (
+            ("feathering", it.KIN.feather_on, ("feather_angles", "feather_rates")),
+            ("inflow", it.KIN.inflow_on,
+             ("inflow_velocity", "inflow_mean_force", "inflow_sum", "inflow_time")),
+        )  # fmt: skip
+        for name, slot, fields in mechanisms:
+            off = self._kin[rows, slot] == 0.0
+            for f in fields:
+                values = np.asarray(getattr(view, f)).reshape(m, -1)
+                for j in np.flatnonzero(off & np.any(values != 0.0, axis=1)):
+                    raise ValueError(
+                        f"states[{j}] (robot {rows[j]}): {f} is nonzero but the robot's {name} "
+                        f"is off (params.{name}.enabled = False); valid: zeros"
+                    )
+        out = np.empty(6)
+        q = view.ks_angles
+        for j in range(m):
+            for w in range(2):
+                ks_residual(float(crank[j]), q[j, 6 * w : 6 * w + 6], lens[j, 4 * w : 4 * w + 4],
+                            self._g, out)  # fmt: skip
+                res = float(np.linalg.norm(out))
+                if not res <= KS_TOL:
+                    raise ValueError(
+                        f"states[{j}] (robot {rows[j]}): the {('left', 'right')[w]} wing's KS "
+                        f"angles do not close at its crank angle and FDC lengths (residual "
+                        f"{res:.3g} m; valid: <= {KS_TOL:g} m)"
+                    )
+        refs = lens if fdc_references is None else fdc_references
+        if fdc_references is None and self.num_fdc_refs == 4:
+            refs = lens[:, :4]
+        held = self._check_refs(refs, "fdc_references", rows=m)
+        self._state[rows] = s
+        self._refs[rows] = held
+        self._status[rows] = it.ST.ok
 
     def set_motion(
         self, i: int, *, velocity_world=None, rotation=None, omega_body=None, fdc_lengths=None,
