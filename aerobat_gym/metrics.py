@@ -182,11 +182,36 @@ def wingbeat_rmse(error: np.ndarray, samples_per_beat: int) -> float:
     return rms(finite) if finite.size else rms(np.asarray(error, dtype=float))
 
 
+def settled_rmse(error: np.ndarray, samples_per_beat: int, dt: float, start_s: float) -> float:
+    """RMS of the wingbeat mean of an error signal over the settled window: the means at
+    t >= ``start_s`` (:func:`wingbeat_rmse` without the start's transient).
+
+    Args:
+        error: (K,) error sampled every ``dt`` from t = 0 (theta_ref - theta, rad), finite.
+        samples_per_beat: M.
+        dt: the sample interval, s (> 0).
+        start_s: start of the window, s; each mean in it covers the wingbeat ending at its
+            sample, so the first one starts a wingbeat before ``start_s``.
+
+    Returns:
+        The RMS, unit of ``error``; NaN when no sample has t >= ``start_s``.
+    """
+    if not dt > 0:
+        return math.nan
+    mean = wingbeat_mean(error, samples_per_beat)
+    first = max(samples_per_beat, math.ceil(start_s / dt - 1e-9))
+    window = mean[first:]
+    return rms(window) if window.size else math.nan
+
+
 #: Settling band of the wingbeat-mean pitch about its reference, rad (the reproduction's
 #: "pitch held": within 3 deg).
 SETTLE_TOL = math.radians(3.0)
 #: Sink rate window: the last this many seconds of an episode, s.
 SINK_WINDOW_S = 2.0
+#: Start of the settled window, s from the reset: the settled-window RMSE leaves out the first
+#: second, the transient of the start (docs/evaluation.md).
+SETTLED_FROM_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -197,6 +222,8 @@ class EpisodeMetrics:
         duration_s: time flown, s.
         survived: the episode reached its time limit (no termination).
         pitch_rmse_wingbeat: RMS of the wingbeat-mean pitch error, rad.
+        pitch_rmse_settled: the same over the settled window, the wingbeat means at
+            t >= SETTLED_FROM_S (1 s), rad; NaN when the full episode is not longer than that.
         pitch_rmse: RMS of the instantaneous pitch error (sampled once per control step), rad.
         settling_time_s: time from which the wingbeat-mean error stays within SETTLE_TOL to
             the end, s; the episode length when it never does or the episode terminated.
@@ -213,6 +240,7 @@ class EpisodeMetrics:
     survived: bool
     pitch_rmse_wingbeat: float
     pitch_rmse: float
+    pitch_rmse_settled: float
     settling_time_s: float
     settled: bool
     fdc_effort: float
@@ -223,6 +251,7 @@ class EpisodeMetrics:
         """The report's names and units (deg, s, mm/s, m/s)."""
         return {
             "pitch_rmse_wingbeat_deg": float(np.degrees(self.pitch_rmse_wingbeat)),
+            "pitch_rmse_settled_deg": float(np.degrees(self.pitch_rmse_settled)),
             "pitch_rmse_deg": float(np.degrees(self.pitch_rmse)),
             "settling_time_s": self.settling_time_s,
             "settled": self.settled,
@@ -289,6 +318,7 @@ def episode_metrics(
     action_half_range: np.ndarray,
     settle_tol: float = SETTLE_TOL,
     sink_window_s: float = SINK_WINDOW_S,
+    settled_from_s: float = SETTLED_FROM_S,
 ) -> EpisodeMetrics:
     """The per-episode metrics of a recorded episode (see :class:`EpisodeMetrics`).
 
@@ -306,6 +336,7 @@ def episode_metrics(
         action_half_range: (A,) metres per unit of action (half the FDC box).
         settle_tol: settling band, rad.
         sink_window_s: sink-rate window, s.
+        settled_from_s: start of the settled window, s.
     """
     t = np.asarray(t, dtype=float)
     actions = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0)
@@ -327,6 +358,7 @@ def episode_metrics(
         survived=bool(survived),
         pitch_rmse_wingbeat=wingbeat_rmse(err, samples_per_beat),
         pitch_rmse=rms(err),
+        pitch_rmse_settled=settled_rmse(err, samples_per_beat, dt, settled_from_s),
         settling_time_s=episode_s if settle is None else settle,
         settled=settle is not None,
         fdc_effort=float(np.mean(np.abs(actions))) if actions.size else 0.0,

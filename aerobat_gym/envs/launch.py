@@ -4,8 +4,10 @@ cycle (a hand launch into trimmed flight), not at rest.
 The launch table (``aerobat_gym/envs/data/launch_states.npz``, shipped in the wheel) holds,
 for each pitch reference the default robot's eq. (8) controller holds, full simulator states
 (``Simulator.get_state()``: body, wings, linkage, FDCs, the plates' feathering, the inflow)
-recorded in its limit cycle at crank phases spread over the wingbeat, with the position zeroed
-and the yaw removed, beside the FDC references held at that instant. It is made by::
+recorded in its limit cycle at crank phases spread over the wingbeat and kept to their
+symmetric (longitudinal) part: position, yaw, roll and the lateral speeds zero, the right wing
+as the left (the as-built robot's lateral mode is unstable, and round-off grows in it over
+seconds of flight), beside the FDC references held at that instant. It is made by::
 
     python -m aerobat_gym.studies.launch
 
@@ -69,7 +71,8 @@ class LaunchTable:
     """Recorded limit-cycle states of the eq. (8) closed loop, R rows over P references.
 
     Attributes:
-        states: (R, STATE_SIZE) packed simulator states, position zero, yaw zero.
+        states: (R, STATE_SIZE) packed simulator states, symmetric: position, yaw, roll and
+            lateral speeds zero, the right wing's states the left's.
         fdc_references: (R, 8) FDC references held at each state, m (left wing then right).
         pitch_ref: (R,) the reference eq. (8) was flown at for each row, rad.
         pitch_trim: (R,) the trimmed flight's pitch of each row: the mean pitch of its

@@ -44,7 +44,7 @@ from aerobat_gym.envs.launch import (
 from aerobat_gym.params import AerobatParams
 from aerobat_gym.physics import Simulator
 from aerobat_gym.physics import integrate as it
-from aerobat_gym.physics.so3 import pitch_of, yaw_of
+from aerobat_gym.physics.so3 import pitch_of, rotation_from_euler, yaw_of
 from aerobat_gym.studies.reproduction.flight_metrics import flight_metrics
 from aerobat_gym.studies.reproduction.flights import fly, wingbeat_period
 
@@ -64,18 +64,36 @@ BEATS = 4
 PHASES_PER_BEAT = 5
 
 
-def _yaw_removed(state: np.ndarray) -> np.ndarray:
-    """(STATE_SIZE,) state with the position zeroed and the heading turned to yaw 0 (R and
-    the world velocity rotated about the vertical; body-frame parts unchanged)."""
+def _longitudinal(state: np.ndarray) -> np.ndarray:
+    """(STATE_SIZE,) the symmetric (longitudinal) part of a recorded state: position zero, yaw
+    and roll zero, no lateral velocity, roll or yaw rate, or sideways inflow, the right wing's
+    states (angles, rates, FDCs, linkage pose, feathering) those of the left.
+
+    The flights are symmetric, but the lateral mode of the as-built robot is unstable (its roll
+    doubles in about a wingbeat), so after seconds of flight its growth from round-off shows
+    in the recorded states (tenths of a degree of roll); the rows keep the limit cycle itself,
+    and the envs add the lateral perturbations they choose.
+    """
     s = state.copy()
     v = it.STATE.named(s)
     R = v.R_world_body.reshape(3, 3)
     psi = float(yaw_of(R))
     c, sn = math.cos(-psi), math.sin(-psi)
-    Rz = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
-    v.R_world_body = (Rz @ R).ravel()
-    v.velocity = Rz @ v.velocity
+    vel = v.velocity.copy()
+    v.velocity = [c * vel[0] - sn * vel[1], 0.0, vel[2]]
+    v.R_world_body = rotation_from_euler(pitch=float(pitch_of(R))).ravel()
+    v.omega_body = [0.0, v.omega_body[1], 0.0]
     v.position = 0.0
+    for name, half in (
+        ("wing_angles", 2), ("wing_rates", 2), ("fdc_lengths", 4), ("fdc_rates", 4),
+        ("ks_angles", 6), ("feather_angles", 2), ("feather_rates", 2),
+    ):  # fmt: skip
+        x = getattr(v, name)
+        setattr(v, name, np.concatenate([x[:half], x[:half]]))
+    for name in ("inflow_velocity", "inflow_mean_force", "inflow_sum"):
+        x = getattr(v, name).copy()
+        x[1] = 0.0
+        setattr(v, name, x)
     return s
 
 
@@ -139,7 +157,7 @@ def make_table(
                 sim.step(held_refs, b * sub * p.dt)
             state, fdc_refs = sim.get_state(), sim.fdc_references()
             for i in range(n):
-                rows.append((int(i), b, _yaw_removed(state[i]), fdc_refs[i]))
+                rows.append((int(i), b, _longitudinal(state[i]), np.tile(fdc_refs[i, :4], 2)))
             rest = c.control_dt - b * sub * p.dt
             sim.step(held_refs, rest)
     rows.sort(key=lambda r: r[0])  # by reference, then in time

@@ -16,6 +16,7 @@ from aerobat_gym.metrics import episode_metrics, samples_per_beat, wingbeat_mean
 METRICS: tuple[tuple[str, str, str], ...] = (
     ("return", "return", "{:.1f}"),
     ("pitch_rmse_wingbeat_deg", "pitch RMSE, wingbeat mean (deg)", "{:.2f}"),
+    ("pitch_rmse_settled_deg", "pitch RMSE, settled window (deg)", "{:.2f}"),
     ("pitch_rmse_deg", "pitch RMSE, instantaneous (deg)", "{:.2f}"),
     ("settling_time_s", "settling time (s)", "{:.2f}"),
     ("survived", "survival", "{:.0%}"),
@@ -27,7 +28,7 @@ METRICS: tuple[tuple[str, str, str], ...] = (
 #: Metrics that are fractions of episodes: their mean is the statistic.
 FRACTIONS = frozenset({"survived", "settled"})
 #: The metrics of the Markdown tables and the interval plot (the rest are in the JSON).
-TABLE_METRICS = METRICS[:7]
+TABLE_METRICS = METRICS[:8]
 
 
 @dataclass

@@ -29,6 +29,15 @@ BOOTSTRAP_SEED = 0
 #: paper's controller's.
 TARGET_REDUCTION = 0.30
 TARGET_METRIC = "pitch_rmse_wingbeat_deg"
+#: The v2 tasks' target metric: the same RMSE over the settled window (after the first second).
+#: They start in flight, so what is left of the start's transient is the controller's doing;
+#: the v1 tasks start at rest, and their verdicts stay on the whole episode (docs/evaluation.md).
+SETTLED_TARGET_METRIC = "pitch_rmse_settled_deg"
+#: How a verdict line names each target metric.
+METRIC_WORDS = {
+    TARGET_METRIC: "wingbeat-mean pitch RMSE",
+    SETTLED_TARGET_METRIC: "settled-window wingbeat-mean pitch RMSE",
+}
 #: The protocol's minimum held-out episodes per policy and training runs of the trained
 #: policy (docs/evaluation.md).
 MIN_EPISODES = 50
@@ -118,20 +127,28 @@ def iqm_columns(x: np.ndarray) -> np.ndarray:
     return v[k : v.shape[0] - k].mean(axis=0)
 
 
+def target_metric(env_id: str) -> str:
+    """The metric a task's verdict is judged on: :data:`SETTLED_TARGET_METRIC` for a v2 id
+    (its episodes start in flight), else :data:`TARGET_METRIC` (the whole episode)."""
+    return SETTLED_TARGET_METRIC if env_id.endswith("-v2") else TARGET_METRIC
+
+
 def target_verdict(
     baseline_rmse: Estimate,
     ppo_rmse: Estimate,
     baseline_survival: float,
     ppo_survival: float,
     reduction: float = TARGET_REDUCTION,
+    metric: str = TARGET_METRIC,
 ) -> dict[str, Any]:
-    """The issue's target on one task: PPO's wingbeat-mean pitch RMSE (IQM) at least
-    ``reduction`` below the baseline's, with survival (fraction of episodes) at least as high,
-    and the RMSE confidence intervals apart (PPO's upper bound below the baseline's lower).
+    """The issue's target on one task: PPO's pitch RMSE (IQM of ``metric``, a key of
+    :data:`METRIC_WORDS`) at least ``reduction`` below the baseline's, with survival (fraction
+    of episodes) at least as high, and the RMSE confidence intervals apart (PPO's upper bound
+    below the baseline's lower).
 
     Returns:
-        ``status`` ("PASS" when all three hold, else "FAIL"), ``met`` (the same as a bool) and
-        each condition with its numbers (JSON-ready).
+        ``status`` ("PASS" when all three hold, else "FAIL"), ``met`` (the same as a bool),
+        ``metric`` and each condition with its numbers (JSON-ready).
     """
     cut = 1.0 - ppo_rmse.value / baseline_rmse.value if baseline_rmse.value > 0 else -math.inf
     checks = {
@@ -143,6 +160,7 @@ def target_verdict(
     return {
         "status": "PASS" if met else "FAIL",
         "met": met,
+        "metric": metric,
         **checks,
         "rmse_reduction": cut,
         "required_reduction": reduction,
@@ -185,7 +203,8 @@ def verdict_line(env_id: str, v: Mapping[str, Any]) -> str:
     cut = v["rmse_reduction"]
     change = f"{cut:.0%} below" if cut >= 0 else f"{-cut:.0%} above"
     line = (
-        f"{env_id}: target {head}: wingbeat-mean pitch RMSE IQM {v.get('ppo_row', 'PPO')} "
+        f"{env_id}: target {head}: {METRIC_WORDS[v.get('metric', TARGET_METRIC)]} IQM "
+        f"{v.get('ppo_row', 'PPO')} "
         f"{p['value']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] deg vs baseline "
         f"{b['value']:.2f} [{b['ci'][0]:.2f}, {b['ci'][1]:.2f}] deg ({change} the baseline; "
         f"needs >= {v['required_reduction']:.0%} below, intervals apart); survival "

@@ -16,6 +16,7 @@ TRACE_EPISODES = 3
 #: Panel titles of the interval plot (two lines where the table's heading is long).
 PLOT_TITLES = {
     "pitch_rmse_wingbeat_deg": "pitch RMSE (deg)\nwingbeat mean",
+    "pitch_rmse_settled_deg": "pitch RMSE (deg)\nsettled window",
     "pitch_rmse_deg": "pitch RMSE (deg)\ninstantaneous",
     "fdc_effort": "FDC effort\nmean abs(a)",
 }

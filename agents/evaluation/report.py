@@ -63,7 +63,11 @@ def load_results(results: Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
     return data
 
 
-def _cell(est: Mapping[str, Any], fmt: str) -> str:
+def _cell(est: Mapping[str, Any] | None, fmt: str) -> str:
+    """A table cell: value [low, high]; "n/a" where it is not finite, or missing (a report
+    written before the metric existed)."""
+    if est is None:
+        return "n/a"
     vals = [est["value"], *est["ci"]]
     if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
         return "n/a"
@@ -86,7 +90,10 @@ def _task_table(env_id: str, task: Mapping[str, Any], seeds: Sequence[int], stat
     ]
     for name, row in task["rows"].items():
         metrics = row["metrics"]
-        cells = [_cell(metrics[key][stat or statistic(key)], fmt) for key, _, fmt in TABLE_METRICS]
+        cells = [
+            _cell(metrics.get(key, {}).get(stat or statistic(key)), fmt)
+            for key, _, fmt in TABLE_METRICS
+        ]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

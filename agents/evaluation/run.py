@@ -21,6 +21,7 @@ from agents.evaluation.intervals import (
     MIN_EPISODES,
     MIN_TRAINING_SEEDS,
     TARGET_METRIC,
+    target_metric,
     TARGET_REDUCTION,
     Estimate,
     interval_estimates,
@@ -63,7 +64,8 @@ HELD_OUT = (
 )
 #: The target, as report.json states it.
 VERDICT_RULE = (
-    f"PASS when PPO's wingbeat-mean pitch RMSE IQM (over all its training runs' episodes) is "
+    f"PASS when PPO's wingbeat-mean pitch RMSE IQM (over all its training runs' episodes; on "
+    f"the v2 tasks, which start in flight, over the settled window after the first second) is "
     f"at least {TARGET_REDUCTION:.0%} below the baseline's, its 95 % interval lies entirely "
     f"below the baseline's, and its survival (fraction of episodes) is at least the "
     f"baseline's; else FAIL. A protocol evaluation has >= {MIN_EPISODES} held-out episodes "
@@ -81,6 +83,9 @@ DEFINITIONS = {
     "pitch_rmse_wingbeat_deg": "RMS over the episode of the one-wingbeat trailing mean of the "
     "pitch error (from the end of the first wingbeat); a terminated episode's error counts at "
     "the termination limit for the rest of its time",
+    "pitch_rmse_settled_deg": "the same RMS over the settled window: the wingbeat means from "
+    "t = 1 s to the end (the first second, the start's transient, left out); the v2 tasks' "
+    "target metric",
     "pitch_rmse_deg": "RMS of the instantaneous pitch error, sampled at the control rate "
     "(including the reset state), same rule for terminated episodes",
     "settling_time_s": "time from which the wingbeat-mean pitch stays within +-3 deg of the "
@@ -296,7 +301,9 @@ def evaluate(
                 for j, (key, _, _) in enumerate(METRICS)
             }
         not_held_out = {r: s for r, s in held_out.items() if r in task["runs"]}
-        target = _verdict(task["rows"], row_estimates, len(seeds), bool(not_held_out))
+        target = _verdict(
+            task["rows"], row_estimates, len(seeds), bool(not_held_out), target_metric(env_id)
+        )
         if target is not None:
             target["line"] = verdict_line(env_id, target)
         report_tasks[env_id] = {
@@ -353,9 +360,11 @@ def _verdict(
     estimates: dict[str, dict[str, dict[str, Estimate]]],
     episodes: int,
     overlapping: bool,
+    metric: str = TARGET_METRIC,
 ) -> dict[str, Any] | None:
     """The target on a task with a baseline row and PPO rows, judged on the PPO row over all
-    its runs (the aggregate when there are several): PASS / FAIL, or n/a where the baseline
+    its runs (the aggregate when there are several), on ``metric`` (the task's
+    :func:`~agents.evaluation.intervals.target_metric`): PASS / FAIL, or n/a where the baseline
     is not the paper's controller (AttitudeHold); None without both kinds of row."""
     base = next((n for n, r in meta.items() if r["group"] == BASELINE_GROUP), None)
     ppo_rows = [n for n, r in meta.items() if r["group"] == PPO_GROUP]
@@ -366,8 +375,8 @@ def _verdict(
     ppo = next((n for n in ppo_rows if meta[n]["aggregate"]), ppo_rows[0])
     b, p = estimates[base], estimates[ppo]
     v = target_verdict(
-        b[TARGET_METRIC]["iqm"], p[TARGET_METRIC]["iqm"], b["survived"]["mean"].value,
-        p["survived"]["mean"].value,
+        b[metric]["iqm"], p[metric]["iqm"], b["survived"]["mean"].value,
+        p["survived"]["mean"].value, metric=metric,
     )  # fmt: skip
     runs = len(meta[ppo]["training_seeds"])
     return {
