@@ -170,15 +170,16 @@ class LaunchTable:
         n = data["states"].shape[0] if data["states"].ndim == 2 else -1
         shapes = {
             "states": (n, it.STATE_SIZE), "fdc_references": (n, 8), "pitch_ref": (n,),
-            "pitch_trim": (n,), "held": (n,), "crank_phase": (n,), "beat": (n,), "l_ref_zp": (4,), "K_c": (4,),
-            "control_dt": (), "settle_s": (),
+            "pitch_trim": (n,), "held": (n,), "crank_phase": (n,), "beat": (n,),
+            "l_ref_zp": (4,), "K_c": (4,), "control_dt": (), "settle_s": (),
         }  # fmt: skip
         for name, shape in shapes.items():
             a = data[name]
             if n < 1 or a.shape != shape or a.dtype.kind not in "fiu":
                 raise LaunchTableError(
                     f"{where}: member {name!r} has shape {a.shape} of {a.dtype}; valid: "
-                    f"numbers of shape {shape}" + (" with at least one row" if n < 1 else "")
+                    f"numbers of shape {shape}"
+                    + (" with at least one row" if n < 1 else "")
                     + again
                 )
             if not np.isfinite(a).all():
@@ -268,4 +269,3 @@ def flight_states(
         for f in ("inflow_velocity", "inflow_mean_force", "inflow_sum", "inflow_time"):
             setattr(view, f, 0.0)
     return s, table.fdc_references[picks].copy()
-

@@ -146,7 +146,9 @@ def make_table(
     n = refs.size
     zp, kc = np.array(c.l_ref_zp), np.array(c.K_c)
     sim = Simulator(p, num_robots=n, parallel=False)
-    flight = fly(np.tile(zp, (n, 1)), kc, refs, duration=settle_s, params=p, control_dt=c.control_dt, sim=sim)
+    flight = fly(
+        np.tile(zp, (n, 1)), kc, refs, duration=settle_s, params=p, control_dt=c.control_dt, sim=sim
+    )
     metrics = [flight_metrics(flight, p, i) for i in range(n)]
     cycle = np.array([fm.limit_cycle_s is not None and not fm.diverged for fm in metrics])
     rows: list[tuple[int, int, np.ndarray, np.ndarray]] = []

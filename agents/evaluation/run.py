@@ -21,11 +21,11 @@ from agents.evaluation.intervals import (
     MIN_EPISODES,
     MIN_TRAINING_SEEDS,
     TARGET_METRIC,
-    target_metric,
     TARGET_REDUCTION,
     Estimate,
     interval_estimates,
     protocol_shortfalls,
+    target_metric,
     target_verdict,
     verdict_line,
 )
