@@ -284,3 +284,13 @@ def test_the_baseline_holds_a_flight_start_and_settles_better_than_from_rest() -
         assert not term
         assert flight < settled_rmse(e, 5, 0.02, 1.0)
         assert flight < math.radians(5.0)
+
+
+def test_flight_starts_take_domain_randomization_and_sensor_noise() -> None:
+    env = gym.make("Aerobat/GustRejection-v2", domain_randomization=True, sensor_noise=True)
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        assert env.observation_space.contains(obs) and "dr_mass_scale_body" in info
+        for _ in range(5):
+            obs, *_ = env.step(env.action_space.sample())
+        assert np.isfinite(obs).all()

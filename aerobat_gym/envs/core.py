@@ -272,7 +272,7 @@ class AerobatBatch:
         init = np.empty((m, 12))  # roll, pitch, yaw, crank, omega (3), velocity (3), unused
         flight = self.launch_table is not None
         picks = np.zeros(m, dtype=np.int64)  # a flight start's launch rows and draws
-        draws = np.zeros((m, 9))
+        launch_u = np.zeros((m, 9))
         for j, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
             # 1. domain randomization
             if dr is not None:
@@ -300,7 +300,7 @@ class AerobatBatch:
             # 3. initial state
             if flight:
                 picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
-                draws[j] = rng.uniform(-1.0, 1.0, size=9)
+                launch_u[j] = rng.uniform(-1.0, 1.0, size=9)
                 continue
             u = rng.uniform(-1.0, 1.0, size=9)
             crank = rng.uniform(-math.pi, math.pi) if ini.crank_phase else -0.5 * math.pi
@@ -313,7 +313,7 @@ class AerobatBatch:
         k = self.num_refs
         if flight:
             states, held = launch.flight_states(
-                self.launch_table, picks, draws, ini, ts.roll_ref[rows], self.params
+                self.launch_table, picks, launch_u, ini, ts.roll_ref[rows], self.params
             )
             held = held[:, :k]
             self.sim.set_robot_states(rows, states, fdc_references=held)
