@@ -248,7 +248,9 @@ def test_each_registered_id_has_its_preset() -> None:
         cls = getattr(base, f"{stem}Env")
         assert cls.preset is preset and preset.name == stem
         assert preset.max_episode_steps == steps == reg.registry[env_id].max_episode_steps
-        assert gym.make(env_id).unwrapped.task == preset  # no arguments: the preset itself
+        # no arguments: the preset itself, v2's starting in flight (its registered start)
+        want = dataclasses.replace(preset, start="flight") if env_id.endswith("-v2") else preset
+        assert gym.make(env_id).unwrapped.task == want
     assert set(TASKS) == {stem for stem, _, _ in aerobat_gym.ENV_IDS.values()}
     with pytest.raises(TypeError):
         TASKS["PitchHold"] = PITCH_HOLD  # type: ignore[index]

@@ -241,6 +241,7 @@ def test_wheel_installs_and_trains_outside_the_checkout(tmp_path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     for needed in (
         "aerobat_gym/py.typed",
+        "aerobat_gym/envs/data/launch_states.npz",
         "agents/commands/train.py",
         "agents/commands/evaluate.py",
         "agents/commands/sweep.py",
