@@ -244,3 +244,14 @@ def test_effort_travel_and_sink_rate() -> None:
     assert d["pitch_rmse_deg"] == pytest.approx(0.0) and d["sink_rate_m_s"] == 5.5
     clipped = _episode(np.zeros(k), actions=np.full((k - 1, 1), 3.0))
     assert clipped.fdc_effort == 1.0  # the env clips actions into [-1, 1]
+
+
+def test_settled_rmse_leaves_out_the_first_second() -> None:
+    from aerobat_gym.metrics import settled_rmse, wingbeat_rmse
+
+    dt, spb = 0.02, 5
+    t = np.arange(251) * dt
+    err = np.where(t < 0.9, math.radians(40.0), math.radians(2.0))  # a transient, then 2 deg
+    assert settled_rmse(err, spb, dt, 1.0) == pytest.approx(math.radians(2.0))
+    assert wingbeat_rmse(err, spb) > math.radians(10.0)  # the whole episode keeps it
+    assert math.isnan(settled_rmse(err[:40], spb, dt, 1.0))  # shorter than the window
