@@ -40,6 +40,17 @@ ENV_IDS: dict[str, tuple[str, int, str]] = {
 #: v1 tasks): the v2 tasks start in flight, from the launch table (aerobat_gym/envs/launch.py).
 VERSION_START: dict[str, str] = {"v2": "flight"}
 
+#: Further arguments of an id. The v2 robot's lateral mode is unstable (a Floquet multiplier of
+#: 1.5 a wingbeat, from the anhedral stroke: docs/as_built_flight.md), and the v2 pitch tasks
+#: move both wings alike, so no policy of theirs can act on it: they start mirror symmetric and
+#: their gusts blow in the plane of symmetry. AttitudeHold-v2, with per-wing FDCs, keeps the
+#: lateral spread.
+ID_KWARGS: dict[str, dict[str, object]] = {
+    "Aerobat/PitchHold-v2": {"initial_noise": {"lateral": False}},
+    "Aerobat/PitchTrack-v2": {"initial_noise": {"lateral": False}},
+    "Aerobat/GustRejection-v2": {"initial_noise": {"lateral": False}, "gusts": {"lateral": False}},
+}
+
 for _id, (_stem, _steps, _model) in ENV_IDS.items():
     if _id not in registry:
         _start = VERSION_START.get(_id.rsplit("-", 1)[1])
@@ -48,5 +59,9 @@ for _id, (_stem, _steps, _model) in ENV_IDS.items():
             entry_point=f"aerobat_gym.envs:{_stem}Env",
             vector_entry_point=f"aerobat_gym.envs:{_stem}VectorEnv",
             max_episode_steps=_steps,
-            kwargs={"model": _model, **({"start": _start} if _start else {})},
+            kwargs={
+                "model": _model,
+                **({"start": _start} if _start else {}),
+                **ID_KWARGS.get(_id, {}),
+            },
         )

@@ -248,8 +248,19 @@ def test_each_registered_id_has_its_preset() -> None:
         cls = getattr(base, f"{stem}Env")
         assert cls.preset is preset and preset.name == stem
         assert preset.max_episode_steps == steps == reg.registry[env_id].max_episode_steps
-        # no arguments: the preset itself, v2's starting in flight (its registered start)
-        want = dataclasses.replace(preset, start="flight") if env_id.endswith("-v2") else preset
+        # no arguments: the preset itself; v2's starting in flight (its registered start), and
+        # its pitch tasks' starts and gusts mirror symmetric (aerobat_gym.ID_KWARGS)
+        want = preset
+        if env_id.endswith("-v2"):
+            want = dataclasses.replace(preset, start="flight")
+        if env_id in aerobat_gym.ID_KWARGS:
+            want = dataclasses.replace(
+                want,
+                initial=dataclasses.replace(want.initial, lateral=False),
+                gusts=None
+                if want.gusts is None
+                else dataclasses.replace(want.gusts, lateral=False),
+            )
         assert gym.make(env_id).unwrapped.task == want
     assert set(TASKS) == {stem for stem, _, _ in aerobat_gym.ENV_IDS.values()}
     with pytest.raises(TypeError):

@@ -205,11 +205,13 @@ def test_a_flight_start_is_the_nearest_trim_perturbed_and_seeded() -> None:
 
 
 def test_the_start_at_rest_is_unchanged() -> None:
-    """start="rest" on v2 is the start the v1 code path makes on the same robot (the v1 ids,
-    whose recorded trajectories tests/test_env_reference.py checks bit for bit, never touch
-    the launch table)."""
+    """start="rest" on v2 is the start the v1 code path makes on the same robot with the same
+    (mirror-symmetric) spread (the v1 ids, whose recorded trajectories tests/test_env_reference.py
+    checks bit for bit, never touch the launch table)."""
     rest = gym.make("Aerobat/PitchHold-v2", start="rest")
-    v1_path = gym.make("Aerobat/PitchHold-v1", params=AerobatParams())
+    v1_path = gym.make(
+        "Aerobat/PitchHold-v1", params=AerobatParams(), initial_noise={"lateral": False}
+    )
     assert v1_path.unwrapped._batch.launch_table is None
     for seed in (3, 4):
         obs_a, info_a = rest.reset(seed=seed)
@@ -269,21 +271,21 @@ def _baseline_episode(env_id: str, seed: int, **kwargs) -> tuple[np.ndarray, boo
 def test_the_baseline_holds_a_flight_start_and_settles_better_than_from_rest() -> None:
     """With the pitch spread only (a symmetric flight), eq. (8) from a launch row starts with
     the wingbeat-mean pitch near the reference, keeps flying, and its settled-window RMSE is
-    below the same controller's from rest on every seed. What remains is its own offset (a
-    proportional law: about 4 deg at 33 deg with the as-built gains), which a learned
-    controller can remove."""
+    within 3 deg, what its own offset leaves (a proportional law: the calibrated hold sits
+    2.6 deg under 33 deg), which a learned controller can remove. From rest, pitched up with
+    the same spread, the same controller does worse on every seed: it ends the episode (it
+    falls over before the wings carry it) or settles further off."""
     for seed in range(3):
         e, term = _baseline_episode("Aerobat/PitchHold-v2", seed, initial_noise=PITCH_ONLY)
         assert not term
         first = wingbeat_mean(e, 5)[5]  # the first wingbeat's mean error
         assert abs(first) < FLIGHT_NOISE_SCALE * math.radians(10.0) + math.radians(1.0)
         flight = settled_rmse(e, 5, 0.02, 1.0)
+        assert flight < math.radians(3.0)
         e, term = _baseline_episode(
             "Aerobat/PitchHold-v2", seed, initial_noise=PITCH_ONLY, start="rest"
         )
-        assert not term
-        assert flight < settled_rmse(e, 5, 0.02, 1.0)
-        assert flight < math.radians(5.0)
+        assert term or flight < settled_rmse(e, 5, 0.02, 1.0)
 
 
 def test_flight_starts_take_domain_randomization_and_sensor_noise() -> None:
@@ -294,3 +296,33 @@ def test_flight_starts_take_domain_randomization_and_sensor_noise() -> None:
         for _ in range(5):
             obs, *_ = env.step(env.action_space.sample())
         assert np.isfinite(obs).all()
+
+
+def test_v2_pitch_tasks_start_mirror_symmetric_and_stay_so() -> None:
+    """The v2 pitch tasks move both wings alike, so they start mirror symmetric (no roll, yaw,
+    roll or yaw rate, or sideways speed) and their gusts blow in the plane of symmetry; the
+    eq. (8) baseline then keeps PitchHold-v2 flying to the end. AttitudeHold-v2 keeps its roll
+    spread, and a lateral spread given explicitly still applies."""
+    for env_id in ("Aerobat/PitchHold-v2", "Aerobat/PitchTrack-v2", "Aerobat/GustRejection-v2"):
+        assert gym.spec(env_id).kwargs["initial_noise"] == {"lateral": False}
+        env = gym.make(env_id)
+        for seed in range(3):
+            env.reset(seed=seed)
+            sim = env.unwrapped.sim
+            assert abs(sim.roll()[0]) < 1e-12
+            assert np.allclose(sim.omega_body()[0][[0, 2]], 0.0, atol=1e-12)
+            assert abs(sim.body_velocity()[0][1]) < 1e-12
+    env = gym.make("Aerobat/GustRejection-v2")
+    assert env.unwrapped.task.gusts.lateral is False
+    rolls = []
+    for seed in range(3):
+        env = gym.make("Aerobat/AttitudeHold-v2")
+        env.reset(seed=seed)
+        rolls.append(env.unwrapped.sim.roll()[0])
+    assert np.ptp(rolls) > math.radians(1.0)
+    env = gym.make("Aerobat/PitchHold-v2", initial_noise={"lateral": True})
+    env.reset(seed=0)
+    assert abs(env.unwrapped.sim.roll()[0]) > 1e-6
+    # symmetric flight stays symmetric: the baseline holds PitchHold-v2 to the end
+    e, term = _baseline_episode("Aerobat/PitchHold-v2", 0)
+    assert not term and e.size == 251

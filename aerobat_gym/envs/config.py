@@ -217,12 +217,16 @@ class GustModel:
         duration: (lo, hi) T, s.
         gap: (lo, hi) quiet time before each gust, s.
         max_elevation: rad.
+        lateral: gusts from any azimuth; False: head and tail gusts only (azimuth 0 or pi, the
+            same draws folded), in the plane of symmetry, for a task whose actions move both
+            wings alike and so cannot act on the lateral mode.
     """
 
     speed: tuple[float, float] = (1.0, 3.0)
     duration: tuple[float, float] = (0.2, 1.0)
     gap: tuple[float, float] = (0.5, 2.0)
     max_elevation: float = 30.0 * DEG
+    lateral: bool = True
 
     def __post_init__(self) -> None:
         _set(self, "speed", number_pair(self.speed, "GustModel.speed", 0.0, unit="m/s"))
@@ -232,6 +236,8 @@ class GustModel:
             self.max_elevation, "GustModel.max_elevation", 0.0, math.pi / 2, unit="rad"
         )
         _set(self, "max_elevation", elevation)
+        if not isinstance(self.lateral, bool):
+            raise ValueError(f"GustModel.lateral = {self.lateral!r} must be true or false")
 
 
 @dataclass(frozen=True)

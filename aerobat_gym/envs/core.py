@@ -300,9 +300,9 @@ class AerobatBatch:
             # 3. initial state
             if flight:
                 picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
-                launch_u[j] = rng.uniform(-1.0, 1.0, size=9)
+                launch_u[j] = rng.uniform(-1.0, 1.0, size=9) * ini.lateral_mask()
                 continue
-            u = rng.uniform(-1.0, 1.0, size=9)
+            u = rng.uniform(-1.0, 1.0, size=9) * ini.lateral_mask()
             crank = rng.uniform(-math.pi, math.pi) if ini.crank_phase else -0.5 * math.pi
             init[j, 0] = ts.roll_ref[i] + ini.roll * u[1]
             init[j, 1] = ts.pitch_ref[i] + ini.pitch * u[0]
@@ -392,6 +392,8 @@ class AerobatBatch:
         ts.gust_duration = rng.uniform(*g.duration)
         speed = rng.uniform(*g.speed)
         azimuth = rng.uniform(-math.pi, math.pi)
+        if not g.lateral:  # head or tail wind only, in the plane of symmetry (same draws)
+            azimuth = 0.0 if abs(azimuth) < 0.5 * math.pi else math.pi
         elevation = rng.uniform(-g.max_elevation, g.max_elevation)
         ce = math.cos(elevation)
         ts.gust_peak = speed * np.array(

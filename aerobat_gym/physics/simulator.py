@@ -84,6 +84,9 @@ class InitialStateNoise:
         omega: body-rate spread per axis, rad/s.
         velocity: body-velocity spread per axis, m/s.
         crank_phase: whether the initial crank angle is uniform on [-pi, pi).
+        lateral: spread the lateral components too (roll, yaw, the body x and z rates, the
+            sideways velocity); False keeps the start mirror symmetric, for a task whose
+            actions move both wings alike and so cannot act on the lateral mode.
     """
 
     pitch: float = math.radians(10.0)
@@ -92,6 +95,15 @@ class InitialStateNoise:
     omega: float = 0.5
     velocity: float = 0.2
     crank_phase: bool = True
+    lateral: bool = True
+
+    def lateral_mask(self) -> np.ndarray:
+        """(9,) factors of the nine uniform draws of a start (pitch, roll, yaw, body rates x y
+        z, velocity x y z): 1, or 0 for the lateral ones when ``lateral`` is False."""
+        m = np.ones(9)
+        if not self.lateral:
+            m[[1, 2, 3, 5, 7]] = 0.0
+        return m
 
     def __post_init__(self) -> None:
         # Attitude up to a quarter turn in pitch (where asin(R[2, 0]) folds) and a half turn in
@@ -112,10 +124,11 @@ class InitialStateNoise:
                     f"InitialStateNoise.{name} = {v!r} is invalid; valid: a number in "
                     f"[0, {hi:.4g}] {unit}"
                 )
-        if not isinstance(self.crank_phase, bool):
-            raise ValueError(
-                f"InitialStateNoise.crank_phase = {self.crank_phase!r} must be true or false"
-            )
+        for flag in ("crank_phase", "lateral"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(
+                    f"InitialStateNoise.{flag} = {getattr(self, flag)!r} must be true or false"
+                )
 
 
 class Simulator:
