@@ -1064,9 +1064,9 @@ PAPER_2021_PITCH_CONTROL: dict[str, Any] = {
 class AerobatParams:
     """All parameters of the Aerobat model. See the module docstring for conventions.
 
-    The defaults are the robot as built (:meth:`as_built`, the model of the v2 tasks), whose
-    calibrated values are provisional until docs/calibration_as_built.md; the paper's robot of
-    the v1 tasks is :meth:`paper_2021`. :data:`MODELS` names both.
+    The defaults are the robot as built (:meth:`as_built`, the model of the v2 tasks), with
+    the values docs/calibration_as_built.md calibrates; the paper's robot of the v1 tasks is
+    :meth:`paper_2021`. :data:`MODELS` names both.
     """
 
     linkage: LinkageParams = field(default_factory=LinkageParams)
@@ -1154,7 +1154,7 @@ class AerobatParams:
         momentum-theory inflow (:class:`InflowParams`), a streamlined body's drag
         (:meth:`BodyDragParams.preset`) and micro-servo FDCs (:meth:`FDCParams.micro_servo`),
         with the as-built calibration's balance, feathering stiffness, zero path and gains
-        (provisional: the ``AS_BUILT_*`` constants, docs/calibration_as_built.md).
+        (the ``AS_BUILT_*`` constants, docs/calibration_as_built.md).
         ``overrides`` (dotted keys, as :meth:`replace`) are applied to it."""
         return cls().replace(dict(overrides))
 

@@ -200,6 +200,20 @@ def test_search_bounds_are_the_budget_s_and_refuse_bad_values() -> None:
     assert np.allclose(hi, np.minimum(0.03, ranges / math.radians(20.0)), rtol=1e-12)
     assert np.array_equal(lo, -np.array(hi)) and hi[0] == 0.03 and hi[3] < 0.006
     assert CALIBRATION_BUDGETS["paper_2021"].zp_margin == 0.0
+    # the reproduction command line takes each model's bounds as the calibration does
+    from aerobat_gym.studies.reproduction.budgets import for_model
+
+    for model in ("paper_2021", "as_built"):
+        b = for_model(BUDGETS["full"], model)
+        c = CALIBRATION_BUDGETS[model]
+        assert (b.kc_bound, b.kc_swing_deg, b.zp_margin) == (
+            c.kc_bound,
+            c.kc_swing_deg,
+            c.zp_margin,
+        )
+    assert for_model(BUDGETS["fast"], "paper_2021") == BUDGETS["fast"]
+    with pytest.raises(ValueError, match="v3"):
+        for_model(BUDGETS["fast"], "v3")
     for field, bad in (("kc_bound", 0.0), ("kc_bound", math.nan), ("zp_margin", 0.5),
                        ("zp_margin", -0.1), ("kc_swing_deg", 0.0)):  # fmt: skip
         with pytest.raises(ValueError, match=f"{field} {bad!r}"):

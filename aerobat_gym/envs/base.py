@@ -265,9 +265,10 @@ class AerobatEnv(gym.Env):
     ## Version History
     - v2: the robot as built (``model="as_built"``, the parameters' defaults: plates behind
       the bones, passive feathering, inflow, body drag, micro-servo FDCs), with the as-built
-      calibration's balance, feathering stiffness, zero path and gains (provisional until
-      docs/calibration_as_built.md); the task otherwise as v1 (reference, ranges, limits,
-      rewards, the start from the task's initial-state spread, episode length).
+      calibration's balance, feathering stiffness, zero path and gains
+      (docs/calibration_as_built.md), starting in flight; the pitch tasks' starts and gusts
+      mirror symmetric (``aerobat_gym.ID_KWARGS``); the task otherwise as v1 (reference,
+      ranges, limits, rewards, episode length).
     - v1: the fixed flight physics (normal-force aerodynamics, calibrated balance, rigid
       coupling, unfolded pitch) on the paper's robot (``model="paper_2021"``): reference 33 deg
       (the paper's), eq. (9) scales of the reproduction, position box +-300 m.

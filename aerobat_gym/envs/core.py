@@ -270,7 +270,6 @@ class AerobatBatch:
         ini = task.initial
         ts = K.TASK_STATE.named(self._ts)
         init = np.empty((m, 12))  # roll, pitch, yaw, crank, omega (3), velocity (3), unused
-        flight = self.launch_table is not None
         picks = np.zeros(m, dtype=np.int64)  # a flight start's launch rows and draws
         launch_u = np.zeros((m, 9))
         for j, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
@@ -298,7 +297,7 @@ class AerobatBatch:
                 ts.gust_start[i] = rng.uniform(*task.gusts.gap)
                 self._draw_gust_shape(int(i), rng)
             # 3. initial state
-            if flight:
+            if self.launch_table is not None:
                 picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
                 launch_u[j] = rng.uniform(-1.0, 1.0, size=9) * ini.lateral_mask()
                 continue
@@ -311,7 +310,7 @@ class AerobatBatch:
             init[j, 4:7] = ini.omega * u[3:6]
             init[j, 7:10] = ini.velocity * u[6:9]
         k = self.num_refs
-        if flight:
+        if self.launch_table is not None:
             states, held = launch.flight_states(
                 self.launch_table, picks, launch_u, ini, ts.roll_ref[rows], self.params
             )
@@ -344,7 +343,7 @@ class AerobatBatch:
                        self.obs_low, self.obs_high, obs, values)  # fmt: skip
         info = self._state_info(values)
         info.update(dr_info)
-        if flight:
+        if self.launch_table is not None:
             info["launch_row"] = picks
             info["launch_pitch_trim"] = self.launch_table.pitch_trim[picks]
         return obs, info

@@ -674,14 +674,14 @@ class Simulator:
                     )
         out = np.empty(6)
         q = view.ks_angles
-        for j in range(m):
+        for k in range(m):
             for w in range(2):
-                ks_residual(float(crank[j]), q[j, 6 * w : 6 * w + 6], lens[j, 4 * w : 4 * w + 4],
+                ks_residual(float(crank[k]), q[k, 6 * w : 6 * w + 6], lens[k, 4 * w : 4 * w + 4],
                             self._g, out)  # fmt: skip
                 res = float(np.linalg.norm(out))
                 if not res <= KS_TOL:
                     raise ValueError(
-                        f"states[{j}] (robot {rows[j]}): the {('left', 'right')[w]} wing's KS "
+                        f"states[{k}] (robot {rows[k]}): the {('left', 'right')[w]} wing's KS "
                         f"angles do not close at its crank angle and FDC lengths (residual "
                         f"{res:.3g} m; valid: <= {KS_TOL:g} m)"
                     )

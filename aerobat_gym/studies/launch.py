@@ -191,7 +191,7 @@ def make_table(
             fdc_references=np.array([r[3] for r in rows]),
             pitch_ref=refs[robots],
             pitch_trim=trim[robots],
-            held=np.array([int(reports[i]["held"]) for i in robots], dtype=np.int64),
+            held=np.array([bool(reports[i]["held"]) for i in robots], dtype=np.int64),
             crank_phase=it.STATE.named(states).crank_angle.copy(),
             beat=np.array([r[1] for r in rows], dtype=np.int64),
             l_ref_zp=zp,

@@ -14,6 +14,11 @@ import numpy as np
 from aerobat_gym.params import MODELS as PARAMS_MODELS
 from aerobat_gym.params import AerobatParams, BodyDragParams
 from aerobat_gym.studies.reproduction import BUDGETS, Budget, TargetResult, run_reproduction
+from aerobat_gym.studies.reproduction.budgets import (
+    AS_BUILT_KC_BOUND,
+    AS_BUILT_KC_SWING_DEG,
+    AS_BUILT_ZP_MARGIN,
+)
 
 #: The reproduction's full searches, without the Floquet analysis, the reference sweep and
 #: the trim map of its report (one flight and one load point stand in for them).
@@ -52,21 +57,6 @@ _CAP = 3.0
 #: default reproduces) and the robot as built (:meth:`AerobatParams.as_built`, the default
 #: parameters: plates behind the bones, passive feathering, inflow, body drag, micro-servo FDCs).
 MODELS: dict[str, Callable[[], AerobatParams]] = PARAMS_MODELS
-
-#: The as-built model's gain bounds [ours]: each FDC's gain at most its range over a 20 deg
-#: pitch swing (L3b, L3c, L5a, L5b: 0.039, 0.009, 0.022, 0.0055 m/rad), and none above 0.03
-#: m/rad. eq. (8) feeds back the instantaneous pitch, and with the feathered plates the pitch
-#: swings 10-20 deg within a wingbeat. At the paper model's 0.5 m/rad the swing alone sweeps
-#: an FDC's command by 87-175 mm peak to peak, against ranges of 1.9-13.8 mm (L5b, L3c, L5a,
-#: L3b: 1.91, 3.15, 7.52, 13.76 mm): every loop the search found was bang-bang, on the box
-#: 90-100 % of the time and bistable in the time step; a uniform 0.03 m/rad still left L5b,
-#: the shortest, on the box all the time (docs/as_built_flight.md).
-AS_BUILT_KC_BOUND = 0.03
-AS_BUILT_KC_SWING_DEG = 20.0
-#: The as-built model's zero-path margin: each FDC at least 10 % of its range from either end
-#: of the box, so that the loop about the zero path has room both ways (an unbounded search
-#: put L5a at its lower end, 10.90 mm, and the loop then rode that end).
-AS_BUILT_ZP_MARGIN = 0.10
 
 #: The calibration budget of each model (the gain bound and the zero-path margin differ).
 CALIBRATION_BUDGETS: dict[str, Budget] = {

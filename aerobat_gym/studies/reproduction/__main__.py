@@ -10,7 +10,7 @@ from pathlib import Path
 
 from aerobat_gym.params import MODELS, model_params
 
-from .budgets import BUDGETS
+from .budgets import BUDGETS, for_model
 from .report import (
     EXIT_REFUSED,
     default_out_dir,
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    b = BUDGETS[args.budget]
+    b = for_model(BUDGETS[args.budget], args.model)  # the model's search bounds
     bar = tqdm(total=progress_total(b), desc=f"reproduce ({b.name})", unit="step")
     rep = run_reproduction(b, seed=args.seed, params=model_params(args.model), bar=bar)
     command = " ".join([parser.prog, *(sys.argv[1:] if argv is None else argv)])

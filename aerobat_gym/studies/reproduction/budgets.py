@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -126,3 +128,40 @@ BUDGETS: dict[str, Budget] = {
         floquet=True,
     ),
 }
+
+#: The as-built model's gain bounds [ours]: each FDC's gain at most its range over a 20 deg
+#: pitch swing (L3b, L3c, L5a, L5b: 0.039, 0.009, 0.022, 0.0055 m/rad), and none above 0.03
+#: m/rad. eq. (8) feeds back the instantaneous pitch, and with the feathered plates the pitch
+#: swings 10-20 deg within a wingbeat. At the paper model's 0.5 m/rad the swing alone sweeps
+#: an FDC's command by 87-175 mm peak to peak, against ranges of 1.9-13.8 mm (L5b, L3c, L5a,
+#: L3b: 1.91, 3.15, 7.52, 13.76 mm): every loop the search found was bang-bang, on the box
+#: 90-100 % of the time and bistable in the time step; a uniform 0.03 m/rad still left L5b,
+#: the shortest, on the box all the time (docs/as_built_flight.md).
+AS_BUILT_KC_BOUND = 0.03
+AS_BUILT_KC_SWING_DEG = 20.0
+#: The as-built model's zero-path margin: each FDC at least 10 % of its range from either end
+#: of the box, so that the loop about the zero path has room both ways (an unbounded search
+#: put L5a at its lower end, 10.90 mm, and the loop then rode that end).
+AS_BUILT_ZP_MARGIN = 0.10
+
+#: The search bounds of each model's procedure (:func:`for_model`): the paper's robot keeps
+#: the budgets' own, the robot as built the bounds above.
+MODEL_SEARCH_BOUNDS: dict[str, dict[str, Any]] = {
+    "paper_2021": {},
+    "as_built": {
+        "kc_bound": AS_BUILT_KC_BOUND,
+        "kc_swing_deg": AS_BUILT_KC_SWING_DEG,
+        "zp_margin": AS_BUILT_ZP_MARGIN,
+    },
+}
+
+
+def for_model(budget: Budget, model: str) -> Budget:
+    """``budget`` with the search bounds of ``model`` (:data:`MODEL_SEARCH_BOUNDS`).
+
+    Raises:
+        ValueError: an unknown model, naming the valid ones.
+    """
+    if model not in MODEL_SEARCH_BOUNDS:
+        raise ValueError(f"model {model!r}; valid: one of {list(MODEL_SEARCH_BOUNDS)}")
+    return dataclasses.replace(budget, **MODEL_SEARCH_BOUNDS[model])

@@ -143,7 +143,9 @@ class TrimMap:
 
 def _nan_to_none(a: np.ndarray) -> list[Any]:
     """Nested lists of ``a`` with NaN as None (JSON has no NaN)."""
-    return np.where(np.isnan(a), None, a).tolist()
+    out = np.asarray(a, dtype=float).astype(object)
+    out[np.isnan(a)] = None
+    return out.tolist()
 
 
 def trim_map(
