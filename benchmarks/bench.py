@@ -5,6 +5,7 @@ Usage (from the repo root, the project's venv)::
     .venv/bin/python benchmarks/bench.py                  # all figures, about 3 minutes
     .venv/bin/python benchmarks/bench.py --only physics single reset --seconds 3
     .venv/bin/python benchmarks/bench.py --json out.json  # also write the figures
+    .venv/bin/python benchmarks/bench.py --env-id Aerobat/PitchHold-v2  # the env on the v2 robot
 
 Figures (each the best of ``--repeats`` runs of about ``--seconds`` of wall time, after a
 warm-up that compiles or loads the numba kernels):
@@ -134,10 +135,10 @@ def bench_physics(seconds: float, repeats: int) -> dict[str, float]:
     }
 
 
-def bench_single(seconds: float, repeats: int, env_id: str = ENV_ID) -> dict[str, float]:
+def bench_single(seconds: float, repeats: int, env_id: str | None = None) -> dict[str, float]:
     import gymnasium as gym
 
-    env = gym.make(env_id)
+    env = gym.make(env_id or ENV_ID)
     rate = best_rate(env_loop(env), seconds, repeats)
     env.close()
     return {"single_steps_per_s": rate}
@@ -347,7 +348,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="best of this many runs")
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
     ap.add_argument("--quiet", action="store_true", help="no table (with --json)")
+    ap.add_argument(
+        "--env-id", default=ENV_ID, help=f"env of single, vector, sb3, reset, ppo ({ENV_ID})"
+    )
     args = ap.parse_args(argv)
+    globals()["ENV_ID"] = args.env_id  # the benches read the module's ENV_ID
     fig: dict[str, float] = {}
     for name in args.only:
         fig.update(BENCHES[name](args.seconds, args.repeats))
