@@ -78,8 +78,7 @@ def test_the_hold_is_flight_nose_first_with_the_flow_off_the_chord(flights) -> N
 
 def test_the_hold_is_converged_at_the_default_step() -> None:
     """The hold's wingbeat-mean pitch over the last 2 s and its sink rate at the default dt lie
-    within 1 % of their values at dt/4 (the sink rate: within 1 % of the flight speed, as it
-    is near zero)."""
+    within 1 % of their values at dt/4 (the issue's criterion; measured: 0.00 % and 0.19 %)."""
     out = []
     for div in (1, 4):
         p = P.replace({"sim.dt": P.dt / div})
@@ -87,11 +86,10 @@ def test_the_hold_is_converged_at_the_default_step() -> None:
                     record_momentum=False)  # fmt: skip
         m = rp.flight_metrics(fl, p)
         lo, hi = m.hold_window_range_deg
-        speed = float(np.linalg.norm(m.final_velocity))
-        out.append((0.5 * (lo + hi), m.sink_rate, speed))
-    (pitch, sink, speed), (pitch4, sink4, _) = out
+        out.append((0.5 * (lo + hi), m.sink_rate))
+    (pitch, sink), (pitch4, sink4) = out
     assert abs(pitch - pitch4) <= 0.01 * abs(pitch4)
-    assert abs(sink - sink4) <= 0.01 * max(abs(sink4), speed)
+    assert abs(sink - sink4) <= 0.01 * abs(sink4)
 
 
 @pytest.mark.slow
