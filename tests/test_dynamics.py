@@ -45,23 +45,12 @@ from aerobat_gym.physics.dynamics import (
 from aerobat_gym.physics.linkage import G as GEOM
 from aerobat_gym.physics.linkage import pack_geometry
 from aerobat_gym.physics.simulator import Simulator
+from tests.physics_settings import AIR_OFF, FREE, NO_RATE_LIMIT
 
 G = 9.81
 #: crank.freq_hz must be > 0; 1e-300 Hz gives omega_ref ~ 6e-300 rad/s: the crank (and with it
 #: the KS) is still to round-off, with no switch added to the library
 CRANK_HELD = {"crank.freq_hz": 1e-300}
-#: No air: the wings' aerodynamics and the body's drag (which acts whatever aero.enabled says;
-#: the default robot has the streamlined body's). Its feathering plates see no load without air.
-AIR_OFF = {
-    "aero.enabled": False,
-    "body_drag.cda_axial": 0.0,
-    "body_drag.cda_y": 0.0,
-    "body_drag.cda_z": 0.0,
-}
-FREE = {"world.gravity": 0.0, **AIR_OFF}
-#: Smooth FDC motion: the default micro servo's rate limit makes the FDC acceleration jump where
-#: it engages, and RK4 loses its order at those kinks (tests/test_rigid.py has the numbers).
-NO_RATE_LIMIT = {"fdc.v_max": math.inf}
 
 
 SPRING = {"coupling.model": "spring"}

@@ -14,11 +14,7 @@ import numpy as np
 from aerobat_gym.params import MODELS as PARAMS_MODELS
 from aerobat_gym.params import AerobatParams, BodyDragParams
 from aerobat_gym.studies.reproduction import BUDGETS, Budget, TargetResult, run_reproduction
-from aerobat_gym.studies.reproduction.budgets import (
-    AS_BUILT_KC_BOUND,
-    AS_BUILT_KC_SWING_DEG,
-    AS_BUILT_ZP_MARGIN,
-)
+from aerobat_gym.studies.reproduction.budgets import for_model
 
 #: The reproduction's full searches, without the Floquet analysis, the reference sweep and
 #: the trim map of its report (one flight and one load point stand in for them).
@@ -58,25 +54,12 @@ _CAP = 3.0
 #: parameters: plates behind the bones, passive feathering, inflow, body drag, micro-servo FDCs).
 MODELS: dict[str, Callable[[], AerobatParams]] = PARAMS_MODELS
 
-#: The calibration budget of each model (the gain bound and the zero-path margin differ).
-CALIBRATION_BUDGETS: dict[str, Budget] = {
-    "paper_2021": CALIBRATION_BUDGET,
-    "as_built": dataclasses.replace(
-        CALIBRATION_BUDGET,
-        kc_bound=AS_BUILT_KC_BOUND,
-        kc_swing_deg=AS_BUILT_KC_SWING_DEG,
-        zp_margin=AS_BUILT_ZP_MARGIN,
-    ),
-}
+#: The calibration budget of each model: the same searches, within the model's bounds
+#: (:data:`~aerobat_gym.studies.reproduction.budgets.MODEL_SEARCH_BOUNDS`).
+CALIBRATION_BUDGETS: dict[str, Budget] = {m: for_model(CALIBRATION_BUDGET, m) for m in MODELS}
 #: The tiny calibration budget of each model.
 TINY_CALIBRATION_BUDGETS: dict[str, Budget] = {
-    "paper_2021": TINY_CALIBRATION_BUDGET,
-    "as_built": dataclasses.replace(
-        TINY_CALIBRATION_BUDGET,
-        kc_bound=AS_BUILT_KC_BOUND,
-        kc_swing_deg=AS_BUILT_KC_SWING_DEG,
-        zp_margin=AS_BUILT_ZP_MARGIN,
-    ),
+    m: for_model(TINY_CALIBRATION_BUDGET, m) for m in MODELS
 }
 
 #: The published values of the calibrated parameters, per model, where one exists: a grid
