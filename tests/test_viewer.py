@@ -180,7 +180,13 @@ def test_the_page_draws_the_robot_in_headless_chromium(tmp_path) -> None:
                 break
         assert any("viewer at http://" in li for li in lines), "".join(lines)
         shot = tmp_path / "shot.png"
-        image = _chromium_screenshot(f"http://127.0.0.1:{port}/", shot)
+        # Chromium's virtual time runs ahead while the page waits on the server's websocket, so
+        # on a loaded machine a screenshot can beat the scene's arrival (a blank canvas): up to
+        # three tries, each a fresh page load
+        for _ in range(3):
+            image = _chromium_screenshot(f"http://127.0.0.1:{port}/", shot)
+            if membrane_pixels(image) > 300:
+                break
     finally:
         server.terminate()
         server.wait(timeout=30)
