@@ -70,8 +70,8 @@ def test_the_recording_covers_every_case_and_every_registered_id() -> None:
 
     assert CASES == sorted(record_env.CASES)
     ids = {json.loads(str(DATA[f"{c}/spec"]))["id"] for c in CASES}
-    # every v1 id: the v2 ids run the as-built calibration, provisional until
-    # docs/calibration_as_built.md, so their trajectories are not recorded yet
+    # every v1 id: the v2 ids (the as-built robot, docs/calibration_as_built.md) have no
+    # recorded trajectories
     v1 = {i for i, (_, _, model) in aerobat_gym.ENV_IDS.items() if model == "paper_2021"}
     assert ids == v1 and all(i.endswith("-v1") for i in v1)
     reasons = set()

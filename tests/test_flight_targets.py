@@ -16,7 +16,7 @@ from aerobat_gym.studies.reproduction.flights import fly
 # stiffness 0.04 N m/rad, its zero path (m) and gains (m/rad) from the calibration budget
 AS_BUILT_ZP = np.array([8.9956, 6.3118, 10.9351, 10.1395]) * 1e-3
 AS_BUILT_KC = np.array([-0.12296, -0.34975, 0.32307, 0.32061])
-#: that point on the robot as built (the defaults carry the calibration's provisional values)
+#: that point on the robot as built (the defaults carry the calibrated point's values instead)
 FIRST_POINT = {
     "mass.balance": -0.022,
     "feathering.stiffness_radius": 0.04,

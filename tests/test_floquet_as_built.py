@@ -19,7 +19,8 @@ from aerobat_gym.studies.reproduction.flights import wingbeat_period
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = math.radians(33.0)
-#: A provisional as-built calibration point (docs/as_built_flight.md, "Stability").
+#: An as-built point beside the calibrated one: the first bounded point of the grid search
+#: (docs/as_built_flight.md, "Stability", quotes its multipliers).
 OVERRIDES = {
     "mass.balance": 0.0,
     "feathering.stiffness_radius": 0.09,

@@ -25,7 +25,7 @@ import numpy as np
 CONFIDENCE = 0.95
 DEFAULT_REPS = 10_000
 BOOTSTRAP_SEED = 0
-#: The issue's target: PPO's wingbeat-mean pitch RMSE at least this fraction below the
+#: The benchmark's target: PPO's wingbeat-mean pitch RMSE at least this fraction below the
 #: paper's controller's.
 TARGET_REDUCTION = 0.30
 TARGET_METRIC = "pitch_rmse_wingbeat_deg"
@@ -141,7 +141,7 @@ def target_verdict(
     reduction: float = TARGET_REDUCTION,
     metric: str = TARGET_METRIC,
 ) -> dict[str, Any]:
-    """The issue's target on one task: PPO's pitch RMSE (IQM of ``metric``, a key of
+    """The benchmark's target on one task: PPO's pitch RMSE (IQM of ``metric``, a key of
     :data:`METRIC_WORDS`) at least ``reduction`` below the baseline's, with survival (fraction
     of episodes) at least as high, and the RMSE confidence intervals apart (PPO's upper bound
     below the baseline's lower).
