@@ -24,7 +24,9 @@ __version__ = "0.1.0"
 #: Registered ids: (class name stem, max_episode_steps at the default 50 Hz, model). The model
 #: is a key of ``aerobat_gym.params.MODELS``, passed to the env as its ``model`` argument: v1
 #: runs the paper's robot (``AerobatParams.paper_2021()``), v2 the robot as built (the
-#: parameters' defaults, ``AerobatParams.as_built()``); ``params=`` overrides either.
+#: parameters' defaults, ``AerobatParams.as_built()``); ``params=`` overrides either. A v2 id
+#: also passes ``version="v2"``: its task is the v2 preset (``aerobat_gym.envs.tasks.PRESETS``:
+#: starting in flight, the pitch tasks in the plane of symmetry, v2 reference and gust ranges).
 ENV_IDS: dict[str, tuple[str, int, str]] = {
     "Aerobat/PitchHold-v1": ("PitchHold", 250, "paper_2021"),  # 5 s
     "Aerobat/PitchTrack-v1": ("PitchTrack", 500, "paper_2021"),  # 10 s
@@ -36,32 +38,13 @@ ENV_IDS: dict[str, tuple[str, int, str]] = {
     "Aerobat/AttitudeHold-v2": ("AttitudeHold", 250, "as_built"),
 }
 
-#: The start of each version's episodes where it is not the classes' default (at rest, the
-#: v1 tasks): the v2 tasks start in flight, from the launch table (aerobat_gym/envs/launch.py).
-VERSION_START: dict[str, str] = {"v2": "flight"}
-
-#: Further arguments of an id. The v2 robot's lateral mode is unstable (a Floquet multiplier of
-#: 1.5 a wingbeat, from the anhedral stroke: docs/as_built_flight.md), and the v2 pitch tasks
-#: move both wings alike, so no policy of theirs can act on it: they start mirror symmetric and
-#: their gusts blow in the plane of symmetry. AttitudeHold-v2, with per-wing FDCs, keeps the
-#: lateral spread.
-ID_KWARGS: dict[str, dict[str, object]] = {
-    "Aerobat/PitchHold-v2": {"initial_noise": {"lateral": False}},
-    "Aerobat/PitchTrack-v2": {"initial_noise": {"lateral": False}},
-    "Aerobat/GustRejection-v2": {"initial_noise": {"lateral": False}, "gusts": {"lateral": False}},
-}
-
 for _id, (_stem, _steps, _model) in ENV_IDS.items():
     if _id not in registry:
-        _start = VERSION_START.get(_id.rsplit("-", 1)[1])
+        _version = _id.rsplit("-", 1)[1]
         register(
             id=_id,
             entry_point=f"aerobat_gym.envs:{_stem}Env",
             vector_entry_point=f"aerobat_gym.envs:{_stem}VectorEnv",
             max_episode_steps=_steps,
-            kwargs={
-                "model": _model,
-                **({"start": _start} if _start else {}),
-                **ID_KWARGS.get(_id, {}),
-            },
+            kwargs={"model": _model, **({"version": _version} if _version != "v1" else {})},
         )

@@ -287,3 +287,26 @@ def test_attitudehold_baseline_roll_term_has_the_sign_that_flies():
     kept_flipped = sum(run_episode(env, flipped, s).row["survived"] for s in seeds)
     env.close()
     assert K_ROLL_L5A > 0 and kept >= 5 and kept_flipped <= 1
+
+
+def test_attitudehold_v2_baseline_roll_term_on_l3b_holds_and_its_opposite_does_not():
+    """Stated threshold: on AttitudeHold-v2 seeds 500-505 the as-built roll term (L3b, -20
+    mm/rad; agents/baseline.py) keeps at least 5 of 6 episodes (measured 24 of 24 on seeds
+    500-523), the opposite sign and the v1 term (L5a, +3 mm/rad) at most 1 each (measured 0 of
+    8 and 0 of 8 on seeds 500-507)."""
+    from agents.baseline import ROLL_TERMS
+    from agents.evaluation.episodes import run_episode
+
+    env = gym.make("Aerobat/AttitudeHold-v2")
+    seeds = range(500, 506)
+    pol = BaselinePolicy.for_env(env)
+    assert (pol.roll_fdc, pol.k_roll) == ROLL_TERMS["as_built"] == (0, -2e-2)
+    kept = sum(run_episode(env, pol, s).row["survived"] for s in seeds)
+    opposite = BaselinePolicy.for_env(env, k_roll=-pol.k_roll)
+    kept_opposite = sum(run_episode(env, opposite, s).row["survived"] for s in seeds)
+    v1_term = BaselinePolicy.for_env(env, k_roll=3e-3, roll_fdc=2)
+    kept_v1 = sum(run_episode(env, v1_term, s).row["survived"] for s in seeds)
+    env.close()
+    assert kept >= 5 and kept_opposite <= 1 and kept_v1 <= 1
+    with pytest.raises(ValueError, match=r"roll_fdc = 4 is invalid; valid: an FDC index 0-3"):
+        BaselinePolicy.for_env(env, roll_fdc=4)

@@ -20,7 +20,7 @@ from aerobat_gym.envs.config import (
     SensorNoise,
     TaskConfig,
 )
-from aerobat_gym.envs.tasks import PITCH_HOLD, TASKS, configure
+from aerobat_gym.envs.tasks import PITCH_HOLD, PRESETS, TASKS, configure, preset_of
 from aerobat_gym.physics.simulator import InitialStateNoise
 
 
@@ -244,27 +244,45 @@ def test_each_registered_id_has_its_preset() -> None:
     import gymnasium.envs.registration as reg
 
     for env_id, (stem, steps, _) in aerobat_gym.ENV_IDS.items():
-        preset = TASKS[stem]
+        version = env_id.rsplit("-", 1)[1]
+        preset = PRESETS[version][stem]
         cls = getattr(base, f"{stem}Env")
-        assert cls.preset is preset and preset.name == stem
+        assert cls.preset is TASKS[stem] and preset.name == stem
         assert preset.max_episode_steps == steps == reg.registry[env_id].max_episode_steps
-        # no arguments: the preset itself; v2's starting in flight (its registered start), and
-        # its pitch tasks' starts and gusts mirror symmetric (aerobat_gym.ID_KWARGS)
-        want = preset
-        if env_id.endswith("-v2"):
-            want = dataclasses.replace(preset, start="flight")
-        if env_id in aerobat_gym.ID_KWARGS:
-            want = dataclasses.replace(
-                want,
-                initial=dataclasses.replace(want.initial, lateral=False),
-                gusts=None
-                if want.gusts is None
-                else dataclasses.replace(want.gusts, lateral=False),
-            )
-        assert gym.make(env_id).unwrapped.task == want
-    assert set(TASKS) == {stem for stem, _, _ in aerobat_gym.ENV_IDS.values()}
+        # no arguments: the version's preset itself
+        assert gym.make(env_id).unwrapped.task == preset
+    assert PRESETS["v1"] is TASKS
+    for version in PRESETS:
+        assert set(PRESETS[version]) == {stem for stem, _, _ in aerobat_gym.ENV_IDS.values()}
     with pytest.raises(TypeError):
         TASKS["PitchHold"] = PITCH_HOLD  # type: ignore[index]
+
+
+def test_v2_presets_differ_from_v1_where_docs_envs_says() -> None:
+    """Each v2 preset is its v1 task started in flight; the pitch tasks fly in the plane of
+    symmetry; PitchTrack's references and GustRejection's gust speeds are the as-built robot's
+    (docs/envs.md, "The v2 tasks"). Nothing else differs."""
+    deg = math.pi / 180.0
+    for stem, v1 in TASKS.items():
+        v2 = PRESETS["v2"][stem]
+        changed = {
+            f.name
+            for f in dataclasses.fields(TaskConfig)
+            if getattr(v1, f.name) != getattr(v2, f.name)
+        }
+        want = {"start"} | ({"longitudinal"} if stem != "AttitudeHold" else set())
+        want |= {"PitchTrack": {"pitch_ref_range"}, "GustRejection": {"gusts"}}.get(stem, set())
+        assert changed == want, stem
+        assert v2.start == "flight" and v2.longitudinal == (stem != "AttitudeHold")
+    assert PRESETS["v2"]["PitchTrack"].pitch_ref_range == pytest.approx((24 * deg, 36 * deg))
+    g1, g2 = TASKS["GustRejection"].gusts, PRESETS["v2"]["GustRejection"].gusts
+    assert g2 == dataclasses.replace(g1, speed=(0.5, 1.5))
+    with pytest.raises(
+        ValueError, match=r"version = 'v9' is invalid; valid: one of \['v1', 'v2'\]"
+    ):
+        preset_of("PitchHold", "v9")
+    with pytest.raises(ValueError, match="version = 'v9'"):
+        gym.make("Aerobat/PitchHold-v1", version="v9")
 
 
 def test_presets_differ_from_pitch_hold_only_where_their_task_does() -> None:

@@ -87,9 +87,8 @@ def test_each_id_runs_its_model_single_and_vector(env_id: str) -> None:
 
     _, _, model = aerobat_gym.ENV_IDS[env_id]
     assert model == ("paper_2021" if env_id.endswith("-v1") else "as_built")
-    start = {"start": "flight"} if env_id.endswith("-v2") else {}  # v2 starts in flight
-    extra = aerobat_gym.ID_KWARGS.get(env_id, {})  # v2's pitch tasks: mirror-symmetric starts
-    assert gym.spec(env_id).kwargs == {"model": model, **start, **extra}
+    version = {"version": "v2"} if env_id.endswith("-v2") else {}  # v2: the v2 presets
+    assert gym.spec(env_id).kwargs == {"model": model, **version}
     env = gym.make(env_id)
     task = env.unwrapped.task
     want = model_params(model).replace({"fdc.per_wing": task.per_wing})

@@ -206,12 +206,10 @@ def test_a_flight_start_is_the_nearest_trim_perturbed_and_seeded() -> None:
 
 def test_the_start_at_rest_is_unchanged() -> None:
     """start="rest" on v2 is the start the v1 code path makes on the same robot with the same
-    (mirror-symmetric) spread (the v1 ids, whose recorded trajectories tests/test_env_reference.py
-    checks bit for bit, never touch the launch table)."""
+    (mirror-symmetric) spread and the plane of symmetry (the v1 ids, whose recorded trajectories
+    tests/test_env_reference.py checks bit for bit, never touch the launch table)."""
     rest = gym.make("Aerobat/PitchHold-v2", start="rest")
-    v1_path = gym.make(
-        "Aerobat/PitchHold-v1", params=AerobatParams(), initial_noise={"lateral": False}
-    )
+    v1_path = gym.make("Aerobat/PitchHold-v1", params=AerobatParams(), longitudinal=True)
     assert v1_path.unwrapped._batch.launch_table is None
     for seed in (3, 4):
         obs_a, info_a = rest.reset(seed=seed)
@@ -299,21 +297,22 @@ def test_flight_starts_take_domain_randomization_and_sensor_noise() -> None:
 
 
 def test_v2_pitch_tasks_start_mirror_symmetric_and_stay_so() -> None:
-    """The v2 pitch tasks move both wings alike, so they start mirror symmetric (no roll, yaw,
-    roll or yaw rate, or sideways speed) and their gusts blow in the plane of symmetry; the
-    eq. (8) baseline then keeps PitchHold-v2 flying to the end. AttitudeHold-v2 keeps its roll
-    spread, and a lateral spread given explicitly still applies."""
+    """The v2 pitch tasks move both wings alike, so they fly in the plane of symmetry
+    (``longitudinal``): they start mirror symmetric (no roll, yaw, roll or yaw rate, or sideways
+    speed) and their gusts blow in the plane; the eq. (8) baseline then keeps PitchHold-v2
+    flying to the end. AttitudeHold-v2 keeps its roll spread, and a lateral spread applies
+    again with ``longitudinal=False``."""
     for env_id in ("Aerobat/PitchHold-v2", "Aerobat/PitchTrack-v2", "Aerobat/GustRejection-v2"):
-        assert gym.spec(env_id).kwargs["initial_noise"] == {"lateral": False}
         env = gym.make(env_id)
+        assert env.unwrapped.task.longitudinal
         for seed in range(3):
             env.reset(seed=seed)
             sim = env.unwrapped.sim
             assert abs(sim.roll()[0]) < 1e-12
             assert np.allclose(sim.omega_body()[0][[0, 2]], 0.0, atol=1e-12)
             assert abs(sim.body_velocity()[0][1]) < 1e-12
-    env = gym.make("Aerobat/GustRejection-v2")
-    assert env.unwrapped.task.gusts.lateral is False
+            if env.unwrapped.task.gusts is not None:
+                assert env.unwrapped.named.task.task_state.gust_peak[0][1] == 0.0
     rolls = []
     for seed in range(3):
         env = gym.make("Aerobat/AttitudeHold-v2")
@@ -321,6 +320,9 @@ def test_v2_pitch_tasks_start_mirror_symmetric_and_stay_so() -> None:
         rolls.append(env.unwrapped.sim.roll()[0])
     assert np.ptp(rolls) > math.radians(1.0)
     env = gym.make("Aerobat/PitchHold-v2", initial_noise={"lateral": True})
+    env.reset(seed=0)
+    assert abs(env.unwrapped.sim.roll()[0]) < 1e-12  # longitudinal: no lateral draws
+    env = gym.make("Aerobat/PitchHold-v2", longitudinal=False)
     env.reset(seed=0)
     assert abs(env.unwrapped.sim.roll()[0]) > 1e-6
     # symmetric flight stays symmetric: the baseline holds PitchHold-v2 to the end

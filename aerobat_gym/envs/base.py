@@ -17,7 +17,7 @@ from gymnasium.error import ResetNeeded
 
 from aerobat_gym.envs.config import TaskConfig, number
 from aerobat_gym.envs.core import AerobatBatch, TaskArrays
-from aerobat_gym.envs.tasks import TASKS, configure
+from aerobat_gym.envs.tasks import TASKS, configure, preset_of
 from aerobat_gym.params import MODELS, AerobatParams, model_params
 from aerobat_gym.physics.simulator import NamedArrays
 
@@ -266,9 +266,11 @@ class AerobatEnv(gym.Env):
     - v2: the robot as built (``model="as_built"``, the parameters' defaults: plates behind
       the bones, passive feathering, inflow, body drag, micro-servo FDCs), with the as-built
       calibration's balance, feathering stiffness, zero path and gains
-      (docs/calibration_as_built.md), starting in flight; the pitch tasks' starts and gusts
-      mirror symmetric (``aerobat_gym.ID_KWARGS``); the task otherwise as v1 (reference,
-      ranges, limits, rewards, episode length).
+      (docs/calibration_as_built.md); the v2 presets (``version="v2"``,
+      :data:`~aerobat_gym.envs.tasks.PRESETS`): starting in flight, the pitch tasks in the
+      plane of symmetry (``longitudinal``), PitchTrack's references 24-36 deg,
+      GustRejection's gusts 0.5-1.5 m/s; otherwise as v1 (reference, limits, rewards,
+      episode length).
     - v1: the fixed flight physics (normal-force aerodynamics, calibrated balance, rigid
       coupling, unfolded pitch) on the paper's robot (``model="paper_2021"``): reference 33 deg
       (the paper's), eq. (9) scales of the reproduction, position box +-300 m.
@@ -328,14 +330,17 @@ class AerobatEnv(gym.Env):
         *,
         model: str | None = None,
         params: AerobatParams | None = None,
+        version: str = "v1",
         **task_kwargs: Any,
     ) -> tuple[TaskConfig, AerobatParams, str]:
-        """The :class:`TaskConfig` (this class' preset with ``task_kwargs`` applied by
+        """The :class:`TaskConfig` (this class' task in ``version``, its preset in
+        :data:`~aerobat_gym.envs.tasks.PRESETS`, with ``task_kwargs`` applied by
         :func:`~aerobat_gym.envs.tasks.configure`), the parameters and the model's name
         (:func:`resolve_model`) for these constructor arguments (see the class docstring's
         Arguments)."""
         name, p = resolve_model(model, params)
-        return configure(cls.preset, **task_kwargs), p, name
+        preset = cls.preset if version == "v1" else preset_of(cls.preset.name, version)
+        return configure(preset, **task_kwargs), p, name
 
     # properties
     @property

@@ -279,6 +279,12 @@ class TaskConfig:
         episode_seconds: episode length, (0, 86400] s; sets the termination charge (and the
             registered ``max_episode_steps = round(episode_seconds * control_hz)``).
         per_wing: 8 FDC references (left wing then right) instead of 4 shared ones.
+        longitudinal: fly in the plane of symmetry: the start's and the gusts' lateral parts
+            and the randomized wind's crosswind are not drawn (the same draws, masked or
+            folded to head and tail wind), and after every control step the state is put
+            back on the plane (``Simulator.project_longitudinal``), which removes the
+            round-off an unstable lateral mode grows; for tasks whose actions move both wings
+            alike and hold no roll (the v2 pitch tasks: docs/envs.md).
         hold_roll: roll reference and error in the observation, reward and termination.
         pitch_ref: fixed pitch reference, rad, in [-pi, pi] (the pitch is unfolded); default
             the paper's 33 deg (``PitchControlParams.pitch_ref``).
@@ -310,6 +316,7 @@ class TaskConfig:
     control_hz: float = 50.0
     episode_seconds: float = 5.0
     per_wing: bool = False
+    longitudinal: bool = False
     hold_roll: bool = False
     pitch_ref: float = _SHIPPED.pitch_ref
     pitch_ref_range: tuple[float, float] = _SHIPPED.pitch_ref_range
@@ -344,6 +351,13 @@ class TaskConfig:
                 f"start = {self.start!r} is invalid; valid: one of {list(START_MODES)}"
             )
         flag(self.hold_roll, "TaskConfig.hold_roll")
+        flag(self.longitudinal, "TaskConfig.longitudinal")
+        if self.longitudinal and (self.per_wing or self.hold_roll):
+            raise ValueError(
+                f"longitudinal = True is invalid with per_wing = {self.per_wing} and "
+                f"hold_roll = {self.hold_roll}; valid: both False (a longitudinal task moves "
+                "both wings alike and holds no roll)"
+            )
         # the pitch is unfolded (so3.pitch_of): references up to +-pi
         _set(self, "pitch_ref", number(self.pitch_ref, "pitch_ref", -math.pi, math.pi, unit="rad"))
         ref_range = number_pair(

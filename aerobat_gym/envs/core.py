@@ -17,6 +17,7 @@ single env seeded alike bit for bit: rows of the Simulator evolve independently.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, NamedTuple
 
@@ -268,6 +269,7 @@ class AerobatBatch:
         if dr is not None:
             dr_info = {f"dr_{key}": np.empty(m) for key in DR_KEYS}
         ini = task.initial
+        lateral_off = dataclasses.replace(ini, lateral=False).lateral_mask()
         ts = K.TASK_STATE.named(self._ts)
         init = np.empty((m, 12))  # roll, pitch, yaw, crank, omega (3), velocity (3), unused
         picks = np.zeros(m, dtype=np.int64)  # a flight start's launch rows and draws
@@ -279,9 +281,10 @@ class AerobatBatch:
                 for key, v in draws.items():
                     dr_info[f"dr_{key}"][j] = v
                 heading = rng.uniform(-math.pi, math.pi)
-                ts.mean_wind[i] = draws["wind_speed"] * np.array(
-                    [math.cos(heading), math.sin(heading), 0.0]
-                )
+                direction = [math.cos(heading), math.sin(heading), 0.0]
+                if task.longitudinal:  # head or tail wind only (the same draw, folded)
+                    direction = [1.0 if abs(heading) < 0.5 * math.pi else -1.0, 0.0, 0.0]
+                ts.mean_wind[i] = draws["wind_speed"] * np.array(direction)
                 self.sim.set_robot_params(int(i), self._params_from(draws))
             # 2. reference and gust schedules
             if fixed_ref is not None:
@@ -297,11 +300,12 @@ class AerobatBatch:
                 ts.gust_start[i] = rng.uniform(*task.gusts.gap)
                 self._draw_gust_shape(int(i), rng)
             # 3. initial state
+            mask = lateral_off if task.longitudinal else ini.lateral_mask()
             if self.launch_table is not None:
                 picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
-                launch_u[j] = rng.uniform(-1.0, 1.0, size=9) * ini.lateral_mask()
+                launch_u[j] = rng.uniform(-1.0, 1.0, size=9) * mask
                 continue
-            u = rng.uniform(-1.0, 1.0, size=9) * ini.lateral_mask()
+            u = rng.uniform(-1.0, 1.0, size=9) * mask
             crank = rng.uniform(-math.pi, math.pi) if ini.crank_phase else -0.5 * math.pi
             init[j, 0] = ts.roll_ref[i] + ini.roll * u[1]
             init[j, 1] = ts.pitch_ref[i] + ini.pitch * u[0]
@@ -391,13 +395,12 @@ class AerobatBatch:
         ts.gust_duration = rng.uniform(*g.duration)
         speed = rng.uniform(*g.speed)
         azimuth = rng.uniform(-math.pi, math.pi)
-        if not g.lateral:  # head or tail wind only, in the plane of symmetry (same draws)
-            azimuth = 0.0 if abs(azimuth) < 0.5 * math.pi else math.pi
         elevation = rng.uniform(-g.max_elevation, g.max_elevation)
         ce = math.cos(elevation)
-        ts.gust_peak = speed * np.array(
-            [ce * math.cos(azimuth), ce * math.sin(azimuth), math.sin(elevation)]
-        )
+        horizontal = [ce * math.cos(azimuth), ce * math.sin(azimuth)]
+        if not g.lateral or self.task.longitudinal:  # head or tail wind only (same draws)
+            horizontal = [ce if abs(azimuth) < 0.5 * math.pi else -ce, 0.0]
+        ts.gust_peak = speed * np.array([*horizontal, math.sin(elevation)])
 
     # step
     def check_actions(self, actions, active=None) -> np.ndarray:
@@ -454,6 +457,8 @@ class AerobatBatch:
             K.control_step_parallel(*args, numba.get_num_threads())
         else:
             K.control_step(*args)
+        if self.task.longitudinal:
+            self.sim.project_longitudinal()
         self._check_events = bool(self._due.any())
         return self._obs, self._reward, self._terminated
 

@@ -57,6 +57,58 @@ TASKS: Mapping[str, TaskConfig] = MappingProxyType(
     {t.name: t for t in (PITCH_HOLD, PITCH_TRACK, GUST_REJECTION, ATTITUDE_HOLD)}
 )
 
+# The v2 tasks, on the robot as built (docs/envs.md, "The v2 tasks"): each starts in flight
+# from the launch table. The pitch tasks fly in the plane of symmetry: their actions move both
+# wings alike and cannot act on the as-built robot's unstable lateral mode.
+
+#: PitchHold on the robot as built: the 33 deg reference, from a launch.
+PITCH_HOLD_V2 = replace(PITCH_HOLD, start="flight", longitudinal=True)
+
+#: PitchTrack on the robot as built: references within 24-36 deg, those its eq. (8) loop holds
+#: (the launch table's trimmed flights, 24-37 deg; from 38 deg it dives or tumbles).
+PITCH_TRACK_V2 = replace(
+    PITCH_TRACK, start="flight", longitudinal=True, pitch_ref_range=(24.0 * DEG, 36.0 * DEG)
+)
+
+#: GustRejection on the robot as built: head, tail and vertical gusts of 0.5-1.5 m/s, a quarter
+#: to two thirds of its 2.2 m/s flight speed (v1's 1-3 m/s were a tenth to a third of its 10 m/s).
+GUST_REJECTION_V2 = replace(
+    GUST_REJECTION,
+    start="flight",
+    longitudinal=True,
+    gusts=replace(GustModel(), speed=(0.5, 1.5)),
+)
+
+#: AttitudeHold on the robot as built, from a launch with a roll spread (+-10 deg in flight).
+ATTITUDE_HOLD_V2 = replace(ATTITUDE_HOLD, start="flight")
+
+#: The presets of each task version (the suffix of a registered id), by task name.
+PRESETS: Mapping[str, Mapping[str, TaskConfig]] = MappingProxyType(
+    {
+        "v1": TASKS,
+        "v2": MappingProxyType(
+            {
+                t.name: t
+                for t in (PITCH_HOLD_V2, PITCH_TRACK_V2, GUST_REJECTION_V2, ATTITUDE_HOLD_V2)
+            }
+        ),
+    }
+)
+
+
+def preset_of(name: str, version: str = "v1") -> TaskConfig:
+    """The preset of task ``name`` in ``version`` (a key of :data:`PRESETS`).
+
+    Raises:
+        ValueError: an unknown version or task, naming the valid ones.
+    """
+    if version not in PRESETS:
+        raise ValueError(f"version = {version!r} is invalid; valid: one of {sorted(PRESETS)}")
+    tasks = PRESETS[version]
+    if name not in tasks:
+        raise ValueError(f"task {name!r} has no {version} preset; valid: {sorted(tasks)}")
+    return tasks[name]
+
 
 # Constructor arguments -> TaskConfig fields. Each converter takes (value, argument name, the
 # preset's value) and returns the field's new value (None: the preset's, but for the optional
@@ -120,6 +172,7 @@ ARGUMENTS: Mapping[str, tuple[str, Callable[..., Any]]] = MappingProxyType(
         "roll_limit_deg": ("roll_limit", _degrees(0.0, 180.0, low_open=True)),
         "position_box": ("position_box", _as_is),
         "start": ("start", _as_is),
+        "longitudinal": ("longitudinal", _as_is),
         "initial_noise": ("initial", _section(InitialStateNoise, optional=False)),
         "reward_weights": ("reward", _section(RewardWeights, optional=False)),
         "sensor_noise": ("sensor_noise", _section(SensorNoise, optional=True)),

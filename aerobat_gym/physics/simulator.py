@@ -693,6 +693,53 @@ class Simulator:
         self._refs[rows] = held
         self._status[rows] = it.ST.ok
 
+    def project_longitudinal(self, rows=None) -> float:
+        """Put robots ``rows`` (default all) back on the plane of symmetry: the symmetric part
+        of each state under the mirror about the world x-z plane (y -> -y, left wing <-> right).
+
+        With symmetric FDC references, no crosswind and a symmetric start, the exact flight
+        stays on that plane; in floating point the left and right wings' arithmetic differ in
+        the last bit, and an unstable lateral mode grows that round-off (the robot as built:
+        about x60 a second, from 1e-12 deg of roll at 1 s to a flip at 9 s, docs/envs.md). A
+        task that flies the longitudinal dynamics alone calls this after each control step.
+        It sets y, the y velocity, roll, yaw, the body x and z rates and the y components of
+        the inflow to zero, R to the pure pitch rotation of its pitch, and each wing's states
+        (angles, rates, FDC lengths and rates, linkage pose, feathering) to the mean of the
+        left and the right's.
+
+        Returns:
+            the largest change made to any state entry (in its own unit): round-off when the
+            flight was symmetric, the lateral motion removed otherwise.
+        """
+        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
+        s = self._state[idx]
+        before = s.copy()
+        v = it.STATE.named(s)
+        n = s.shape[0]
+        theta = pitch_of(v.R_world_body.reshape(n, 3, 3))
+        c, sn = np.cos(theta), np.sin(theta)
+        R = np.zeros((n, 3, 3))  # Ry(-theta): rotation_from_euler(pitch=theta)
+        R[:, 0, 0] = c
+        R[:, 0, 2] = -sn
+        R[:, 1, 1] = 1.0
+        R[:, 2, 0] = sn
+        R[:, 2, 2] = c
+        v.R_world_body = R.reshape(n, 9)
+        for name in ("position", "velocity", "inflow_velocity", "inflow_mean_force", "inflow_sum"):
+            getattr(v, name)[:, 1] = 0.0
+        omega = v.omega_body
+        omega[:, 0] = 0.0
+        omega[:, 2] = 0.0
+        for name, half in (
+            ("wing_angles", 2), ("wing_rates", 2), ("fdc_lengths", 4), ("fdc_rates", 4),
+            ("ks_angles", 6), ("feather_angles", 2), ("feather_rates", 2),
+        ):  # fmt: skip
+            x = getattr(v, name)
+            mean = 0.5 * (x[:, :half] + x[:, half:])
+            setattr(v, name, np.concatenate([mean, mean], axis=1))
+        self._state[idx] = s
+        return float(np.max(np.abs(s - before), initial=0.0))
+
     def set_motion(
         self, i: int, *, velocity_world=None, rotation=None, omega_body=None, fdc_lengths=None,
         fdc_rates=None,

@@ -61,3 +61,26 @@ Aerobat/GustRejection-v1:
 Aerobat/AttitudeHold-v1:
   <<: *defaults
   n_timesteps: 2000000
+
+# v2 (the robot as built, starting in flight). PitchHold-v2: the best trial (5) of its own
+# Optuna study, pitchhold-v2-200k (12 trials of 200k steps; docs/agents.md, "v2"), which is
+# PitchHold-v1's tuned block again. The other v2 tasks start from it (the anchor below) and
+# take their own study's best where that beats it.
+Aerobat/PitchHold-v2: &v2
+  <<: *defaults
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 9
+  gae_lambda: 0.9749999358231067
+  learning_rate: 0.0005632959559207648
+  ent_coef: 0.0007732975432348746
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-0.5381518127721943, activation_fn=nn.Tanh)"
+
+Aerobat/PitchTrack-v2:
+  <<: *v2
+
+Aerobat/GustRejection-v2:
+  <<: *v2
+
+Aerobat/AttitudeHold-v2:
+  <<: *v2
