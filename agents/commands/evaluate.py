@@ -89,6 +89,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="the main job: --shipped on every task that has shipped agents",
     )
     ap.add_argument(
+        "--version",
+        default="newest",
+        help="with --shipped and no --env: which versions' tasks: newest (default: each task's "
+        "newest version with shipped agents), all, or vN (e.g. v1)",
+    )
+    ap.add_argument(
         "--agents-dir",
         type=Path,
         default=SHIPPED,
@@ -166,6 +172,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         if args.env is not None:
             ap.error("--all-shipped evaluates every task; for one: --shipped --env ENV_ID")
         args.shipped = True
+    if args.version != "newest" and (not args.shipped or args.env is not None):
+        ap.error("--version chooses among the shipped tasks: give it with --all-shipped")
     if args.shipped:
         if args.runs:
             ap.error("--runs and --shipped exclude each other (--shipped evaluates --agents-dir)")
@@ -182,7 +190,13 @@ def _shipped_jobs(args, known: list[str]):
     one of ``--env`` (``<agents-dir>/<Task>/shipped.json`` alone), else every task folder's."""
     from agents.cli import check_env_id
     from agents.evaluation.policies import load_runs
-    from agents.evaluation.shipped import FILE, find_shipped, read_shipped, task_folder
+    from agents.evaluation.shipped import (
+        FILE,
+        find_shipped,
+        read_shipped,
+        select_versions,
+        task_folder,
+    )
 
     notes = []
     if not args.agents_dir.is_dir():
@@ -208,6 +222,14 @@ def _shipped_jobs(args, known: list[str]):
                 f"no shipped agents in {args.agents_dir} (task folders with a {FILE}; "
                 "see docs/evaluation.md)"
             )
+        chosen = select_versions(tasks, args.version)
+        left = [t.env_id for t in tasks if t not in chosen]
+        if left:
+            notes.append(
+                f"note: --version {args.version}: not evaluated {left} (--version all for every "
+                "shipped task)"
+            )
+        tasks = chosen
     for t in tasks:
         check_env_id(t.env_id, f"{t.folder}/{FILE}", args.allow_foreign_env)
         if t.env_id not in known:

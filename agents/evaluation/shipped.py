@@ -133,6 +133,45 @@ def find_shipped(root: Path) -> tuple[list[ShippedTask], list[Path]]:
     return tasks, [p for p in folders if not (p / FILE).is_file()]
 
 
+def version_of(env_id: str) -> tuple[str, int]:
+    """(task, version number) of an id ``Namespace/Task-vN``: ``("Aerobat/PitchHold", 2)``.
+
+    Raises:
+        ConfigError: an id without a ``-vN`` suffix.
+    """
+    stem, sep, version = env_id.rpartition("-v")
+    if not (sep and stem and version.isdigit()):
+        raise ConfigError(f"env id {env_id!r} has no version suffix -vN")
+    return stem, int(version)
+
+
+def select_versions(tasks: list[ShippedTask], version: str = "newest") -> list[ShippedTask]:
+    """The shipped tasks of one version: ``"newest"`` (each task's highest version that has
+    shipped agents), ``"all"``, or ``"vN"`` (the tasks shipped in version N); order kept.
+
+    Raises:
+        ConfigError: a bad ``version``, or ``"vN"`` that no task is shipped in (the message
+            lists the versions that are).
+    """
+    keyed = [(version_of(t.env_id), t) for t in tasks]
+    if version == "all":
+        return list(tasks)
+    if version == "newest":
+        newest: dict[str, int] = {}
+        for (stem, n), _ in keyed:
+            newest[stem] = max(n, newest.get(stem, n))
+        return [t for (stem, n), t in keyed if newest[stem] == n]
+    shipped = sorted({f"v{n}" for (_, n), _ in keyed})
+    if not (version.startswith("v") and version[1:].isdigit()):
+        raise ConfigError(
+            f"--version {version!r} is invalid; valid: newest, all, or one of {shipped}"
+        )
+    chosen = [t for (_, n), t in keyed if n == int(version[1:])]
+    if not chosen:
+        raise ConfigError(f"--version {version}: no task is shipped in it; shipped: {shipped}")
+    return chosen
+
+
 def training_score(run: Path) -> float | None:
     """The best mean evaluation return a run reached during training (None if it never
     evaluated): ``best/best.json``, else its evaluation log."""
