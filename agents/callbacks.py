@@ -13,7 +13,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
 
-from aerobat_gym.metrics import judged_error, samples_per_beat, wingbeat_rmse
+from aerobat_gym.metrics import (
+    SETTLED_FROM_S,
+    judged_error,
+    samples_per_beat,
+    settled_rmse,
+    wingbeat_rmse,
+)
 from agents.runs import EvalState
 
 
@@ -57,7 +63,9 @@ class PitchEpisodes:
     the error from the reset on, a terminated episode charged at the limit to full length).
 
     Pass it as ``evaluate_policy(..., callback=PitchEpisodes(venv))``; the results are in
-    :attr:`rmse` (rad) and :attr:`survived`, one entry per finished episode.
+    :attr:`rmse` (rad), :attr:`rmse_settled` (rad, the settled window after
+    :data:`~aerobat_gym.metrics.SETTLED_FROM_S`) and :attr:`survived`, one entry per finished
+    episode.
 
     Args:
         venv: the evaluation VecEnv (an :class:`~agents.vec_env.AerobatSB3VecEnv`, possibly
@@ -72,8 +80,10 @@ class PitchEpisodes:
         )
         self.episode_samples = batch.max_episode_steps + 1
         self.error_limit = batch.task.pitch_error_limit
+        self.control_dt = batch.control_dt
         self._errors: dict[int, list[float]] = {}
         self.rmse: list[float] = []
+        self.rmse_settled: list[float] = []
         self.survived: list[bool] = []
 
     def _reset_error(self, i: int) -> list[float]:
@@ -94,6 +104,9 @@ class PitchEpisodes:
                 error_limit=self.error_limit,
             )
             self.rmse.append(wingbeat_rmse(err, self.samples_per_beat))
+            self.rmse_settled.append(
+                settled_rmse(err, self.samples_per_beat, self.control_dt, SETTLED_FROM_S)
+            )
             self.survived.append(survived)
             errors = self._reset_error(i)  # same-step autoreset: the next episode's reset
         self._errors[i] = errors
@@ -106,6 +119,7 @@ def evaluation_line(
     survived: Sequence[bool],
     fps: float,
     best: bool = False,
+    rmse_settled: Sequence[float] | None = None,
 ) -> str:
     """The console line of one evaluation during training.
 
@@ -116,13 +130,20 @@ def evaluation_line(
         survived: whether each episode ran to its time limit.
         fps: environment steps per second of this session so far (evaluations included).
         best: the best mean return of the run so far.
+        rmse_settled: each episode's settled-window RMSE (rad), shown after the whole
+            episode's when given.
     """
     r = np.asarray(rewards, dtype=float)
     return (
         f"eval step {step}: return {r.mean():.2f} +/- {r.std():.2f} ({r.size} episode"
         f"{'' if r.size == 1 else 's'}), "
-        f"pitch RMSE {np.degrees(np.mean(rmse)):.2f} deg (wingbeat mean), survival "
-        f"{int(np.sum(survived))}/{len(survived)}, {fps:.0f} steps/s"
+        f"pitch RMSE {np.degrees(np.mean(rmse)):.2f} deg (wingbeat mean"
+        + (
+            f"; {np.degrees(np.mean(rmse_settled)):.2f} settled"
+            if rmse_settled is not None and len(rmse_settled)
+            else ""
+        )
+        + f"), survival {int(np.sum(survived))}/{len(survived)}, {fps:.0f} steps/s"
         + ("  (new best)" if best else "")
     )
 
@@ -220,10 +241,17 @@ class RunCallback(BaseCallback):
         if self.report is not None:
             fps = (step - self._start_step) / max(time.perf_counter() - self._t0, 1e-9)
             returns = np.atleast_1d(np.asarray(rewards, dtype=float))
-            self.report(evaluation_line(step, returns, pitch.rmse, pitch.survived, fps, best))
+            self.report(
+                evaluation_line(
+                    step, returns, pitch.rmse, pitch.survived, fps, best, pitch.rmse_settled
+                )
+            )
         self.logger.record("eval/mean_reward", float(np.mean(rewards)))
         self.logger.record("eval/mean_ep_length", float(np.mean(lengths)))
         self.logger.record("eval/pitch_rmse_wingbeat_deg", float(np.degrees(np.mean(pitch.rmse))))
+        self.logger.record(
+            "eval/pitch_rmse_settled_deg", float(np.degrees(np.mean(pitch.rmse_settled)))
+        )
         self.logger.record("eval/survival", float(np.mean(pitch.survived)))
         self.logger.record("eval/best_mean_reward", self.eval_state.best_mean_reward)
         self.logger.dump(step)

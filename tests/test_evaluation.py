@@ -393,7 +393,8 @@ def test_the_baseline_on_attitudehold_is_labelled_as_ours(tmp_path, capsys) -> N
 
 
 def test_the_training_callback_measures_episodes_as_the_evaluation_does() -> None:
-    """The callback's wingbeat-mean pitch RMSE and survival (agents/callbacks.py) equal
+    """The callback's wingbeat-mean pitch RMSE (whole episode and settled window) and survival
+    (agents/callbacks.py) equal
     evaluate.py's for the same episodes, a terminated one included (GustRejection's
     second episode from seed 1000 ends early under the baseline)."""
     import gymnasium as gym
@@ -418,6 +419,9 @@ def test_the_training_callback_measures_episodes_as_the_evaluation_does() -> Non
     assert cb.survived == [r["survived"] for r in rows] and not all(cb.survived)
     np.testing.assert_allclose(
         np.degrees(cb.rmse), [r["pitch_rmse_wingbeat_deg"] for r in rows], rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        np.degrees(cb.rmse_settled), [r["pitch_rmse_settled_deg"] for r in rows], rtol=1e-12
     )
 
 

@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parent.parent
 ENV_ID = "Aerobat/PitchHold-v1"
 LINE = re.compile(
     r"^eval step (\d+): return (-?\d+\.\d+) \+/- \d+\.\d+ \(1 episode\), pitch RMSE "
-    r"\d+\.\d+ deg \(wingbeat mean\), survival [01]/1, \d+ steps/s(  \(new best\))?$"
+    r"\d+\.\d+ deg \(wingbeat mean; \d+\.\d+ settled\), survival [01]/1, \d+ steps/s"
+    r"(  \(new best\))?$"
 )
 
 
@@ -29,6 +30,13 @@ def test_evaluation_line_says_what_it_measured() -> None:
     assert line == (
         "eval step 4096: return -11.00 +/- 1.00 (2 episodes), pitch RMSE 3.00 deg (wingbeat "
         "mean), survival 1/2, 1234 steps/s  (new best)"
+    )
+    settled = evaluation_line(
+        4096, [-10.0], [np.radians(2.0)], [True], 1234.4, rmse_settled=[np.radians(0.5)]
+    )
+    assert settled == (
+        "eval step 4096: return -10.00 +/- 0.00 (1 episode), pitch RMSE 2.00 deg (wingbeat "
+        "mean; 0.50 settled), survival 1/1, 1234 steps/s"
     )
 
 
