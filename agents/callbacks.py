@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecNormalize, sync_envs_normalization
+from stable_baselines3.common.vec_env import sync_envs_normalization, unwrap_vec_normalize
 
 from aerobat_gym.metrics import judged_error, samples_per_beat, wingbeat_rmse
 from agents.runs import EvalState
@@ -61,7 +61,7 @@ class PitchEpisodes:
 
     Args:
         venv: the evaluation VecEnv (an :class:`~agents.vec_env.AerobatSB3VecEnv`, possibly
-            under VecMonitor / VecNormalize).
+            under VecMonitor / VecNormalize / VecFrameStack).
     """
 
     def __init__(self, venv) -> None:
@@ -141,7 +141,8 @@ class RunCallback(BaseCallback):
     :attr:`boundary_stats` are then the last boundary's, which the session commits.
 
     Args:
-        eval_env: the evaluation VecEnv (VecNormalize-wrapped if training normalizes).
+        eval_env: the evaluation VecEnv, wrapped as the training one is (VecNormalize,
+            VecFrameStack).
         eval_state: the history and best score, carried over from the resumed checkpoint.
         commit: saves a checkpoint of the model (with ``eval_state``) now.
         start_step: the step counter training starts from.
@@ -204,7 +205,8 @@ class RunCallback(BaseCallback):
         return not self.stop_requested and int(self.num_timesteps) <= self.stop_at
 
     def _evaluate(self, step: int) -> None:
-        if isinstance(self.eval_env, VecNormalize):
+        # VecNormalize may sit under VecFrameStack (agents.frame_stack)
+        if unwrap_vec_normalize(self.eval_env) is not None:
             sync_envs_normalization(self.training_env, self.eval_env)
         self.eval_env.seed(self.eval_seed)
         pitch = PitchEpisodes(self.eval_env)

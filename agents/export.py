@@ -8,7 +8,10 @@ Our run folders keep the statistics in ``vecnormalize.npz`` (numbers only, see
 writes them as the file those read: ``VecNormalize.load(OUT.pkl, venv)``, or
 ``<Env-Id>/vecnormalize.pkl`` of a zoo run folder for ``rl_zoo3.enjoy``. The pickle holds the
 statistics frozen (``training = False``: set it to True to go on updating them) with the run's
-clip values, gamma and epsilon, and the spaces of the run's env.
+clip values, gamma and epsilon, and the spaces of the run's env. A run that stacks frames
+(``frame_stack`` N) normalizes each observation before stacking, as the zoo does, so these are
+the statistics of one observation: ``VecFrameStack(VecNormalize.load(OUT.pkl, venv), N)``, or a
+zoo config.yml holding ``frame_stack: N``.
 
 **Such a file is a pickle, i.e. code**: unpickling runs whatever the file says, so whoever
 loads it must trust whoever wrote it. The command prints :data:`WARNING`; our own run folders

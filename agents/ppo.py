@@ -15,6 +15,7 @@ from typing import Any
 
 from aerobat_gym._files import git_commit, load_yaml
 from agents.errors import ConfigError
+from agents.frame_stack import MAX_FRAME_STACK
 
 __all__ = ["DEFAULT_HYPERPARAMS", "ConfigError", "load_hyperparams", "validate_hyperparams"]
 
@@ -23,7 +24,7 @@ DEFAULT_HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
 #: keys of a hyperparameter block that are not PPO constructor arguments
 _NON_PPO_KEYS = {
     "n_envs", "n_timesteps", "normalize", "env_kwargs", "eval_freq", "eval_episodes",
-    "torch_threads",
+    "torch_threads", "frame_stack",
 }  # fmt: skip
 _PPO_KEYS = {
     "policy",
@@ -102,6 +103,7 @@ _INT_BOUNDS = (
     ("eval_episodes", 1, 10_000),
     ("torch_threads", 1, 1024),
     ("sde_sample_freq", -1, 10**9),
+    ("frame_stack", 1, MAX_FRAME_STACK),
 )
 #: (key, lowest, lowest included, highest) of the real-valued settings
 _REAL_BOUNDS: tuple[tuple[str, float, bool, float], ...] = (

@@ -27,6 +27,7 @@ import numpy as np
 from aerobat_gym._files import load_json
 from agents import files
 from agents.errors import ConfigError
+from agents.frame_stack import frame_stack, stack_frames
 from agents.model_io import load_ppo
 from agents.ppo import environment_info, ppo_kwargs, set_torch_threads
 from agents.runs import (
@@ -78,7 +79,8 @@ def progress_bar_available() -> bool:
 
 
 def make_envs(env_id: str, hp: Mapping[str, Any], seed: int):
-    """The training VecEnv (``n_envs`` robots) and the evaluation VecEnv (one), unnormalized.
+    """The training VecEnv (``n_envs`` robots) and the evaluation VecEnv (one), unnormalized
+    and unstacked.
 
     Raises:
         ConfigError: the task refuses ``env_kwargs`` (the message names them).
@@ -154,9 +156,16 @@ class Session:
         if norm:
             self.venv = VecNormalize(self.venv, **{"gamma": self.hp.get("gamma", 0.99), **norm})
             self.eval_env = _eval_normalizer(self.eval_env, norm)
+        self._stack_frames()
         self.model = PPO(
             env=self.venv, seed=self.seed, device=self.device, verbose=0, **ppo_kwargs(self.hp)
         )
+
+    def _stack_frames(self) -> None:
+        """Both VecEnvs in ``VecFrameStack`` (``frame_stack`` > 1), outside their
+        normalization: rl-zoo3's order (:mod:`agents.frame_stack`)."""
+        n = frame_stack(self.hp)
+        self.venv, self.eval_env = stack_frames(self.venv, n), stack_frames(self.eval_env, n)
 
     # building (nothing written yet)
     @classmethod
@@ -251,6 +260,7 @@ class Session:
             stats = load_stats(start.stats, steps, trust_pickle)
             self.venv = stats.wrap(self.venv, training=True)
             self.eval_env = _eval_normalizer(self.eval_env, norm)
+        self._stack_frames()
         assert self.run is not None
         self.model = load_ppo(
             start.model,

@@ -128,7 +128,7 @@ def record_flight(env, policy, seed: int, policy_label: str, preset: str) -> Fli
     Args:
         env: a (possibly wrapped) single Aerobat env made with the model of ``preset``; it is
             reset with ``seed`` and stepped until it terminates or truncates.
-        policy: an object with SB3's ``predict(obs, deterministic=True)`` signature
+        policy: an object with SB3's ``predict(obs, state, deterministic=True)`` signature
             (:class:`agents.baseline.BaselinePolicy`, a trained run).
         seed: the reset seed, an integer >= 0.
         policy_label, preset: recorded as they are (see :class:`Flight`).
@@ -137,8 +137,9 @@ def record_flight(env, policy, seed: int, policy_label: str, preset: str) -> Fli
     obs, _ = env.reset(seed=seed)
     poses = [base._batch.pose(0)]
     ended = "time limit"
+    state = None  # a policy's memory of the episode (a trained run's frame stack)
     while True:
-        action, _ = policy.predict(obs, deterministic=True)
+        action, state = policy.predict(obs, state=state, deterministic=True)
         obs, _, terminated, truncated, info = env.step(action)
         poses.append(base._batch.pose(0))
         if terminated or truncated:

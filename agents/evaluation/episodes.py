@@ -62,7 +62,9 @@ def run_episode(env, policy, seed: int | None) -> Episode:
 
     Samples are taken at the reset and after every control step: pitch and its error from
     ``info`` (the true state, also under sensor noise), the vertical velocity from the
-    simulator's ``body_velocity()``.
+    simulator's ``body_velocity()``. ``policy.predict`` gets back at each step the state it
+    returned at the previous one (None at the reset): a policy with memory (a trained run's
+    frame stack, :mod:`agents.frame_stack`) keeps it there.
     """
     base = env.unwrapped
     spb = beat_samples(env)
@@ -74,8 +76,9 @@ def run_episode(env, policy, seed: int | None) -> Episode:
     total = 0.0
     terminated = truncated = False
     reason = ""
+    state = None  # a policy's memory of the episode (a frame stack), none at the reset
     while not (terminated or truncated):
-        action, _ = policy.predict(obs, deterministic=True)
+        action, state = policy.predict(obs, state=state, deterministic=True)
         obs, reward, terminated, truncated, info = env.step(action)
         total += reward
         for key, value in info.items():

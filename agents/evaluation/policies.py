@@ -11,6 +11,7 @@ import numpy as np
 
 from aerobat_gym._files import load_json
 from agents.errors import ConfigError
+from agents.frame_stack import frame_stack, push_frame, stacked_space
 from agents.model_io import LoadError
 from agents.stats import StatsError
 
@@ -72,6 +73,12 @@ class RunPolicy:
     """A trained run folder: its PPO model and frozen normalization statistics, loaded without
     unpickling (``trust_pickle`` allows old runs' pickles; see agents/model_io.py).
 
+    A run that stacks frames (``frame_stack`` N > 1, :mod:`agents.frame_stack`) acts on its
+    last N normalized observations, which :meth:`predict` carries as its ``state``: pass the
+    returned state back at every step of an episode, and None (or ``episode_start``) at its
+    first. :attr:`observation_space` is the env's, of one observation; the model's is N times
+    as wide.
+
     Args:
         run_dir: the run folder.
         which: ``"best"`` (falls back to the final model when there is none) or ``"final"``.
@@ -113,6 +120,7 @@ class RunPolicy:
         env = make_env(self.config["env_id"], self.env_kwargs, f"{self.run_dir}/config.yaml")
         self.observation_space, self.action_space = env.observation_space, env.action_space
         env.close()
+        self.frame_stack = frame_stack(hp)
         for attempt in range(self.LOAD_ATTEMPTS):
             ck = folder.model_for_evaluation(which)
             try:
@@ -149,10 +157,11 @@ class RunPolicy:
         env = make_env(zoo.env_id, self.env_kwargs, f"{zoo.path} (its config.yml)")
         self.observation_space, self.action_space = env.observation_space, env.action_space
         env.close()
+        self.frame_stack = frame_stack(hp)
         self.model = load_ppo(
             zoo.model,
             hp,
-            self.observation_space,
+            stacked_space(self.observation_space, self.frame_stack),
             self.action_space,
             trust_pickle=trust_pickle,
             stand_ins={"learning_rate": hp.get("learning_rate", 3e-4)},
@@ -177,7 +186,11 @@ class RunPolicy:
         from agents.runs import load_stats
 
         self.model = load_ppo(
-            ck.model, hp, self.observation_space, self.action_space, trust_pickle=trust_pickle
+            ck.model,
+            hp,
+            stacked_space(self.observation_space, self.frame_stack),
+            self.action_space,
+            trust_pickle=trust_pickle,
         )
         self.stats = None
         if hp.get("normalize"):
@@ -205,10 +218,21 @@ class RunPolicy:
         return training_seeds(self.config, meta)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """Actions for observation(s) (obs_dim,) or (n, obs_dim); returns (actions, state).
+
+        Each observation is normalized, then (``frame_stack`` > 1) pushed onto ``state``, the
+        (..., frame_stack * obs_dim) stack of the previous call (None: an episode's first
+        step), which comes back as the new state: what ``VecNormalize`` then
+        ``VecFrameStack`` feed the policy in training."""
         obs = np.asarray(observation, dtype=np.float64)
         if self.stats is not None:
             obs = self.stats.normalize_obs(obs)
-        return self.model.predict(obs.astype(np.float32), state, episode_start, deterministic)
+        obs = obs.astype(np.float32)
+        if self.frame_stack == 1:
+            return self.model.predict(obs, state, episode_start, deterministic)
+        stack = push_frame(state, obs, self.frame_stack, episode_start)
+        action, _ = self.model.predict(stack, None, None, deterministic)
+        return action, stack
 
 
 def policy_labels(runs: list[Path]) -> list[str]:

@@ -183,7 +183,8 @@ def record_episode(env, policy, seed: int, max_fps: float = MAX_FPS):
 
     Args:
         env: an env made with ``render_mode="rgb_array"`` (its ``unwrapped.control_dt`` s).
-        policy: anything with SB3's ``predict(obs, deterministic=True)``.
+        policy: anything with SB3's ``predict(obs, state, deterministic=True)`` (the state it
+            returns is passed back at the next step, None at the reset).
         seed: the reset seed.
         max_fps: see :func:`frame_stride`.
 
@@ -195,9 +196,9 @@ def record_episode(env, policy, seed: int, max_fps: float = MAX_FPS):
     k, fps = frame_stride(1.0 / dt, max_fps)
     obs, _ = env.reset(seed=seed)
     frames = [env.render()]
-    steps, done = 0, False
+    steps, done, state = 0, False, None
     while not done:
-        action, _ = policy.predict(obs, deterministic=True)
+        action, state = policy.predict(obs, state=state, deterministic=True)
         obs, _, terminated, truncated, _ = env.step(action)
         steps += 1
         done = bool(terminated or truncated)

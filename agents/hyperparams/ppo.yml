@@ -7,6 +7,8 @@
 #   n_timesteps   default training budget (environment steps, summed over the batch)
 #   normalize     VecNormalize settings as the zoo writes them, "dict(norm_obs=True, ...)"
 #   env_kwargs    passed to gymnasium.make(env_id, **env_kwargs)
+#   frame_stack   N: the policy sees its last N normalized observations (VecFrameStack outside
+#                 VecNormalize, as the zoo wraps them); absent or 1: none, as in every block here
 # policy_kwargs is Python text as in the zoo's own files: "dict(net_arch=..., log_std_init=...,
 # activation_fn=nn.Tanh)". The zoo evaluates that text; train.py parses it and runs nothing:
 # it accepts dict(...), lists, numbers, true/false and nn.Tanh, nn.ReLU or nn.ELU only.
