@@ -41,8 +41,11 @@ def stack_frames(venv: Any, n: int) -> Any:
 
 
 def stacked_space(space: Any, n: int) -> Any:
-    """The observation space of ``VecFrameStack(venv, n)`` over a VecEnv of ``space`` (a Box
-    of shape (obs_dim,) becomes one of (n * obs_dim,), bounds repeated); ``space`` for n = 1."""
+    """The observation space of ``VecFrameStack(venv, n)`` over a VecEnv of ``space``: a Box
+    of shape (obs_dim,) becomes one of (n * obs_dim,), its bounds as SB3 repeats them
+    (``np.repeat``, element by element, so they do not line up with the frames, which are
+    concatenated whole; an MLP policy never reads them, and SB3 checks only the shape when a
+    model is loaded); ``space`` itself for n = 1."""
     if n == 1:
         return space
     from stable_baselines3.common.vec_env.stacked_observations import StackedObservations

@@ -275,7 +275,8 @@ def load_ppo(
 
     path = Path(path)
     custom: dict[str, Any] = {"tensorboard_log": tensorboard_log}
-    read_model_data(path)  # sizes, names and nesting, even for a file trusted with pickle
+    data = read_model_data(path)  # sizes, names and nesting, even for a file trusted with pickle
+    _check_shapes(path, _saved_shapes(data), observation_space, action_space)
     extra = dict(stand_ins or {})
     if not trust_pickle:
         data = check_model_file(path, frozenset(extra))
@@ -290,11 +291,31 @@ def load_ppo(
     except (ValueError, KeyError, RuntimeError, TypeError, EOFError, zipfile.BadZipFile) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise LoadError(f"{path} does not load as this run's PPO model: {first}") from None
-    for name, want in (("observation", observation_space), ("action", action_space)):
-        got = getattr(model, f"{name}_space")
-        if got.shape != want.shape:
-            raise LoadError(
-                f"{path} was trained on {name}s of shape {got.shape}; this run's env has "
-                f"{want.shape}"
-            )
+    got = {"observation": model.observation_space.shape, "action": model.action_space.shape}
+    _check_shapes(path, got, observation_space, action_space)
     return model
+
+
+def _saved_shapes(data: Mapping[str, Any]) -> dict[str, tuple[int, ...] | None]:
+    """The shapes of a model file's spaces, from the plain ``_shape`` SB3 writes beside their
+    pickles (None where the file has none)."""
+    out: dict[str, tuple[int, ...] | None] = {}
+    for name in ("observation", "action"):
+        space = data.get(f"{name}_space")
+        shape = space.get("_shape") if isinstance(space, Mapping) else None
+        out[name] = tuple(shape) if isinstance(shape, list) else None
+    return out
+
+
+def _check_shapes(
+    path: Path, shapes: Mapping[str, tuple[int, ...] | None], observation_space, action_space
+) -> None:
+    """Refuse a model whose spaces (``shapes`` by name; None: unknown) are not the run's (a
+    frame-stacked run's observations are N times as wide), before its weights meet a policy
+    of the wrong width."""
+    for name, space in (("observation", observation_space), ("action", action_space)):
+        got = shapes.get(name)
+        if got is not None and got != space.shape:
+            raise LoadError(
+                f"{path} was trained on {name}s of shape {got}; this run's env has {space.shape}"
+            )

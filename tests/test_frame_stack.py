@@ -171,7 +171,7 @@ def test_a_frame_stack_run_trains_resumes_and_evaluates_as_stacked_by_hand(tmp_p
         run / "model.zip", hp, stacked_space(env.observation_space, 3), env.action_space
     )
     assert model.observation_space.shape == (3 * dim,)
-    with pytest.raises(LoadError, match=rf"observations of shape \({3 * dim},\)"):
+    with pytest.raises(LoadError, match=rf"trained on observations of shape \({3 * dim},\)"):
         load_ppo(run / "model.zip", hp, env.observation_space, env.action_space)
 
     steps = json.loads((run / "meta.json").read_text())["num_timesteps"]
@@ -192,7 +192,7 @@ def test_a_frame_stack_run_trains_resumes_and_evaluates_as_stacked_by_hand(tmp_p
         "record_episode": lambda rec: record_episode(
             gym.make(ENV_ID, render_mode="rgb_array", render_size=(32, 32)), rec, SEED
         ),
-        "record_flight": lambda rec: record_flight(env, rec, SEED, "PPO", "paper"),
+        "record_flight": lambda rec: record_flight(env, rec, SEED, "PPO", env.unwrapped.model),
     }
     for name, fly in loops.items():
         rec = _Recorder(policy)
@@ -251,3 +251,41 @@ def test_frame_stack_1_trains_and_evaluates_as_a_run_without_it(tmp_path):
         rows.append(run_episode(env, policy, SEED).row)
     env.close()
     assert rows[0] == rows[1]
+
+
+@pytest.mark.slow
+def test_training_evaluations_normalize_with_the_training_statistics_under_the_stack(tmp_path):
+    """The evaluation env's VecNormalize sits under VecFrameStack: each evaluation still gets
+    the training statistics of that moment (those the checkpoint after it saves)."""
+    from conftest import signals_kept
+    from stable_baselines3.common.vec_env import VecFrameStack, unwrap_vec_normalize
+
+    from agents.ppo import load_hyperparams
+    from agents.stats import NormStats
+    from agents.training import Session
+
+    path = tmp_path / "hp.yml"
+    path.write_text(TINY.format(extra="  frame_stack: 2\n"))
+    session = Session.new(
+        ENV_ID,
+        load_hyperparams(ENV_ID, path),
+        seed=3,
+        timesteps=None,
+        runs_dir=tmp_path / "runs",
+        name="s",
+        device="cpu",
+        checkpoint_freq=0,
+        progress=False,
+        command="test",
+        quiet=True,
+    )
+    assert isinstance(session.eval_env, VecFrameStack)
+    assert session.eval_env.observation_space.shape == session.venv.observation_space.shape
+    with signals_kept():
+        assert session.run_training() == 0
+    assert session.run is not None
+    saved = NormStats.load(session.run.path / "vecnormalize.npz")  # the last evaluation's step
+    evaluated = unwrap_vec_normalize(session.eval_env)
+    assert evaluated is not None and saved.obs_count > 1
+    np.testing.assert_array_equal(evaluated.obs_rms.mean, saved.obs_mean)
+    np.testing.assert_array_equal(evaluated.obs_rms.var, saved.obs_var)
