@@ -289,3 +289,62 @@ def test_training_evaluations_normalize_with_the_training_statistics_under_the_s
     assert evaluated is not None and saved.obs_count > 1
     np.testing.assert_array_equal(evaluated.obs_rms.mean, saved.obs_mean)
     np.testing.assert_array_equal(evaluated.obs_rms.var, saved.obs_var)
+
+
+def test_frame_stack_is_searchable_but_not_in_the_shipped_space(tmp_path):
+    from optuna.trial import FixedTrial
+
+    from agents.ppo import load_hyperparams
+    from agents.sweep.space import DEFAULT_SPACE, load_space
+
+    base = load_hyperparams(ENV_ID)
+    path = tmp_path / "space.yml"
+    path.write_text("params:\n  frame_stack: {type: categorical, choices: [1, 3, 5]}\n")
+    space = load_space(path)
+    space.check_against(base, str(path))
+    assert space.suggest(FixedTrial({"frame_stack": 3}), base)["frame_stack"] == 3
+    path.write_text("params:\n  frame_stack: {type: categorical, choices: [1, 0]}\n")
+    with pytest.raises(
+        ConfigError,
+        match=re.escape(f"frame_stack = 0 is invalid; valid: an integer in [1, {MAX_FRAME_STACK}]"),
+    ):
+        load_space(path).check_against(base, str(path))
+    assert "frame_stack" not in yaml.safe_load(DEFAULT_SPACE.read_text())["params"]
+
+
+@pytest.mark.slow
+def test_a_study_over_frame_stack_trains_each_trial_with_its_stack(tmp_path):
+    """Two trials on a grid over frame_stack 1 and 3: each trial's run folder records its
+    value, its model takes that many observations, RunPolicy flies it, and the best
+    trial's hyperparameters file carries the key."""
+    from agents.evaluation.policies import RunPolicy
+    from agents.model_io import read_model_data
+    from agents.ppo import load_hyperparams
+    from agents.runs import RunFolder
+    from sweep import main as sweep
+
+    hp, space = tmp_path / "tiny.yml", tmp_path / "space.yml"
+    hp.write_text(TINY.format(extra=""))
+    space.write_text(
+        "sampler: {name: GridSampler, search_space: {frame_stack: [1, 3]}}\n"
+        "params:\n  frame_stack: {type: categorical, choices: [1, 3]}\n"
+    )
+    runs = tmp_path / "runs"
+    argv = ["--env", ENV_ID, "--hyperparams", hp, "--space", space, "--runs-dir", runs]
+    assert sweep([str(a) for a in [*argv, "--study", "s", "--trials", "2", "--no-prune"]]) == 0
+    folder = runs / ENV_ID.replace("/", "_") / "s"
+    env = gym.make(ENV_ID)
+    dim = env.observation_space.shape[0]
+    seen = set()
+    for run in sorted(folder.glob("trial-*")):
+        n = RunFolder(run).config()["hyperparams"]["frame_stack"]
+        seen.add(n)
+        assert read_model_data(run / "model.zip")["observation_space"]["_shape"] == [n * dim]
+        policy = RunPolicy(run)
+        obs, _ = env.reset(seed=SEED)
+        action, state = policy.predict(obs)
+        assert env.action_space.contains(action.astype(env.action_space.dtype))
+        assert (state is None) == (n == 1)
+    env.close()
+    assert seen == {1, 3}
+    assert load_hyperparams(ENV_ID, folder / "best_hyperparams.yml")["frame_stack"] in seen
