@@ -160,7 +160,24 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="record one episode per policy (first seed) as a video in real time: MP4 "
         "(needs imageio-ffmpeg: pip install aerobat_gym[video]), else an animated GIF",
     )
+    ap.add_argument(
+        "--physics",
+        nargs="+",
+        metavar="NAME",
+        default=None,
+        help="held-out physics: evaluate every job under each condition (nominal, mass, "
+        "fdc_bandwidth, sensor_noise, wind, or all), each into a subfolder of --out named "
+        "after it, plus robustness.md and robustness.json comparing PPO with the baseline "
+        "(docs/evaluation.md); default: the nominal task alone, no subfolders",
+    )
     args = ap.parse_args(argv)
+    if args.physics is not None:
+        from agents.evaluation.robustness import parse_conditions
+
+        try:
+            args.physics = parse_conditions(args.physics)
+        except ValueError as exc:
+            ap.error(f"--physics: {exc}")
     if args.seeds is not None and args.episodes is not None:
         ap.error("--seeds and --episodes exclude each other (--episodes N: seeds 1000-...)")
     if args.seeds is None:  # the held-out seeds 1000-1049, or the first N from 1000
@@ -252,6 +269,27 @@ def _shipped_jobs(args, known: list[str]):
     return jobs, notes
 
 
+def _evaluate_conditions(by_condition, seeds, out: Path, common: dict, settings: dict) -> None:
+    """``--physics``: each condition's evaluation into ``out/<condition>/``, then
+    ``robustness.json`` and ``robustness.md`` in ``out``."""
+    from agents.evaluation import robustness as rb
+    from agents.evaluation import run as ev
+
+    reports = {}
+    for c, prepared in by_condition.items():
+        print(f"\nphysics {c}: {rb.DESCRIPTIONS[c]}")
+        (out / c).mkdir()
+        physics = {"physics": {"name": c, "env_kwargs": rb.condition_json(c)}}
+        reports[c] = ev.evaluate(
+            prepared, seeds, out / c, **common, settings={**settings, **physics},
+            desc=f"physics {c}",
+        )  # fmt: skip
+    report = rb.robustness_report(reports, settings)
+    written = rb.write_robustness(out, report)
+    print("\n" + rb.markdown_robustness(report), end="")
+    print(f"\nwrote {out}/: " + ", ".join([*by_condition, *(p.name for p in written)]))
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     import gymnasium as gym
@@ -288,8 +326,18 @@ def main(argv=None) -> int:
                 allow_foreign_env=args.allow_foreign_env,
             )
             jobs = [job]
-        for job in jobs:
-            prepared.append(ev.Prepared(job))
+        by_condition: dict[str, list] = {}
+        if args.physics is None:
+            for job in jobs:
+                prepared.append(ev.Prepared(job))
+        else:
+            from agents.evaluation import robustness as rb
+
+            conditioned = {c: [rb.apply_condition(job, c) for job in jobs] for c in args.physics}
+            for c, cjobs in conditioned.items():  # every env made before anything is written
+                for job in cjobs:
+                    prepared.append(ev.Prepared(job))
+                    by_condition.setdefault(c, []).append(prepared[-1])
         for run, used in ev.held_out_notes(jobs, args.seeds).items():
             notes.append(
                 f"note: seeds {ev.seeds_text(used)} reset {run}'s training or its evaluations; "
@@ -311,17 +359,19 @@ def main(argv=None) -> int:
         "environment": environment_info(),
         "model": args.model,
     }
+    common = {
+        "reps": args.bootstrap_reps or ev.DEFAULT_REPS,
+        "progress": not args.no_progress,
+        "video": args.video,
+    }
     try:
-        ev.evaluate(
-            prepared,
-            args.seeds,
-            out,
-            reps=args.bootstrap_reps or ev.DEFAULT_REPS,
-            progress=not args.no_progress,
-            video=args.video,
-            settings=settings,
-        )
+        if args.physics is None:
+            ev.evaluate(prepared, args.seeds, out, **common, settings=settings)
+        else:
+            _evaluate_conditions(by_condition, args.seeds, out, common, settings)
     except BaseException:
+        for p in prepared:  # the conditions not reached yet
+            p.close()
         ev.release_output(out)
         if out.is_dir() and not any(out.iterdir()):
             out.rmdir()  # nothing half-written: no empty folder either

@@ -213,8 +213,11 @@ def evaluate(
     progress: bool = True,
     video: bool = False,
     settings: dict[str, Any] | None = None,
+    desc: str = "episodes",
 ) -> dict[str, Any]:
     """Fly every entry of every task on ``seeds``, then write the results to ``out``.
+
+    ``desc`` names the progress bar (``evaluate.py --physics``: the condition).
 
     Returns:
         The report (what ``report.json`` holds; :func:`~agents.evaluation.report.markdown_table`
@@ -225,7 +228,7 @@ def evaluate(
     from agents.baseline import BaselinePolicy
 
     total = sum(len(p.job.entries) for p in prepared) * len(seeds)
-    bar = tqdm(total=total, desc="episodes", unit="ep", disable=not progress)
+    bar = tqdm(total=total, desc=desc, unit="ep", disable=not progress)
     episodes: list[dict[str, Any]] = []
     tasks: dict[str, dict[str, Any]] = {}
     scores: dict[tuple[str, str], np.ndarray] = {}
