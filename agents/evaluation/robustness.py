@@ -108,11 +108,13 @@ def parse_conditions(names: Iterable[str]) -> list[str]:
 
 
 def condition_json(name: str) -> dict[str, Any]:
-    """A condition's env arguments as JSON-ready data (dataclasses as their fields)."""
-    return {
+    """A condition's env arguments as JSON data (dataclasses as their fields, pairs as lists),
+    as ``report.json`` stores them."""
+    plain = {
         k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
         for k, v in CONDITIONS[name].items()
     }
+    return json.loads(json.dumps(plain))
 
 
 def _task_features(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any] | None:
