@@ -11,7 +11,9 @@ them, and the issue's target as PASS / FAIL against the paper's controller. Writ
 folder: per-episode CSV and JSON, report.json, report.md (the tables and verdicts), rliable's
 interval plot and pitch traces per task, and with ``--video`` one real-time video per policy
 (MP4 with imageio-ffmpeg installed, else GIF). Protocol, metric definitions, statistics and the
-verdict rule: docs/evaluation.md.
+verdict rule: docs/evaluation.md. ``--physics`` evaluates everything again on held-out physics
+(mass, FDC bandwidth, sensor noise, mean wind; :mod:`agents.evaluation.robustness`), one
+subfolder per condition, with ``robustness.md`` comparing PPO with the baseline on each.
 
 Examples::
 
@@ -21,6 +23,7 @@ Examples::
         --runs runs/Aerobat_PitchHold-v1/seed0 runs/Aerobat_PitchHold-v1/seed1 \\
         runs/Aerobat_PitchHold-v1/seed2 --out results/my-eval
     python evaluate.py --env Aerobat/GustRejection-v1 --episodes 5 --baseline
+    python evaluate.py --all-shipped --physics all --out results/robustness
 """
 
 from __future__ import annotations

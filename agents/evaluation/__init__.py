@@ -12,6 +12,8 @@
 - :mod:`~agents.evaluation.shipped`: the layout of ``agents/trained/`` and its
   ``shipped.json`` (:func:`~agents.evaluation.shipped.write_shipped` writes it).
 - :mod:`~agents.evaluation.run`: from loaded policies to the output folder.
+- :mod:`~agents.evaluation.robustness`: held-out physics conditions (``evaluate.py
+  --physics``) and the table comparing PPO with the baseline on each.
 - :mod:`~agents.evaluation.video`: an episode as a real-time MP4 or GIF.
 
 Output folder (new for every evaluation)::
@@ -28,4 +30,7 @@ Output folder (new for every evaluation)::
     video_<Task>_<policy>.mp4     with --video: the first seed's episode in real time
                                   (:mod:`~agents.evaluation.video`; .gif without an MP4
                                   encoder)
+
+With ``--physics``: that folder per condition (``nominal/``, ``mass/``, ...), and at the top
+``robustness.json`` and ``robustness.md`` (:mod:`~agents.evaluation.robustness`).
 """
