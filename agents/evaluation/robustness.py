@@ -111,7 +111,7 @@ def condition_json(name: str) -> dict[str, Any]:
     """A condition's env arguments as JSON data (dataclasses as their fields, pairs as lists),
     as ``report.json`` stores them."""
     plain = {
-        k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+        k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) and not isinstance(v, type) else v
         for k, v in CONDITIONS[name].items()
     }
     return json.loads(json.dumps(plain))
@@ -125,7 +125,7 @@ def _task_features(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]
 
     spec = gym.spec(env_id)
     entry = spec.entry_point
-    cls = load_env_creator(entry) if isinstance(entry, str) else entry
+    cls: Any = load_env_creator(entry) if isinstance(entry, str) else entry
     if not hasattr(cls, "build_task"):
         return None
     from aerobat_gym.envs.tasks import ARGUMENTS
@@ -152,6 +152,8 @@ def condition_kwargs(
         ConfigError: the policy's task already has a feature the condition sets.
     """
     cond = CONDITIONS[name]
+    if not cond:
+        return dict(env_kwargs)
     for arg in cond:
         if env_kwargs.get(arg) not in (None, False):
             raise ConfigError(
