@@ -385,7 +385,8 @@ def markdown_robustness(results: Mapping[str, Any] | str | Path) -> str:
         head = [
             f"{env_id}: held-out physics; {words} IQM [95 % CI] (deg) and survival mean "
             f"[95 % CI] over {len(seeds)} held-out episodes (seeds {seeds_text(seeds)}) per "
-            "policy and condition; change: PPO's RMSE IQM against the baseline's",
+            "policy and condition"
+            + ("; change: PPO's RMSE IQM against the baseline's" if len(cols) == 2 else ""),
             "",
         ]
         header = ["physics"]
