@@ -16,11 +16,13 @@ SHIPPED = ROOT / "agents" / "trained" / "PitchHold-v1"
 
 @pytest.fixture(scope="module")
 def evaluation(tmp_path_factory) -> Path:
-    """A 2-episode evaluation of PitchHold-v1's shipped seeds."""
+    """A 2-episode evaluation of PitchHold-v1's shipped seeds, nominal and with sensor noise
+    (the nominal one in ``nominal/``, the robustness table at the top)."""
     from agents.commands.evaluate import main as evaluate
 
     out = tmp_path_factory.mktemp("eval") / "e"
     argv = ["--shipped", "--env", "Aerobat/PitchHold-v1", "--episodes", "2", "--out", str(out)]
+    argv += ["--physics", "nominal", "sensor_noise"]
     assert evaluate([*argv, "--no-progress", "--bootstrap-reps", "200"]) == 0
     return out
 
@@ -28,7 +30,9 @@ def evaluation(tmp_path_factory) -> Path:
 def test_a_card_says_what_the_files_and_the_evaluation_hold(tmp_path, evaluation) -> None:
     folder = tmp_path / "PitchHold-v1"
     shutil.copytree(SHIPPED, folder)
-    path = write_card(folder, evaluation, notes="- hand-written: flies backward")
+    path = write_card(
+        folder, evaluation / "nominal", evaluation, notes="- hand-written: flies backward"
+    )
     text = path.read_text()
     assert path == folder / CARD
     assert "# Aerobat/PitchHold-v1: PPO, 3 training seeds (model card)" in text
@@ -42,6 +46,8 @@ def test_a_card_says_what_the_files_and_the_evaluation_hold(tmp_path, evaluation
     assert "held-out episode seeds 1000-1001" in text and "Aerobat/PitchHold-v1: target" in text
     assert "- hand-written: flies backward" in text and "episodes flew to the time limit" in text
     assert 'load_ppo(run / "best/best_model.zip"' in text
+    # the held-out physics table of this task
+    assert "## Held-out physics" in text and "| nominal |" in text and "| sensor_noise |" in text
     assert 'Path("agents/trained/PitchHold-v1/seed2")' in text
 
 
@@ -49,7 +55,7 @@ def test_a_report_of_another_task_is_refused(tmp_path, evaluation, capsys) -> No
     folder = tmp_path / "PitchTrack-v1"
     shutil.copytree(ROOT / "agents" / "trained" / "PitchTrack-v1", folder)
     with pytest.raises(ConfigError, match=r"does not evaluate Aerobat/PitchTrack-v1; it has"):
-        write_card(folder, evaluation)
-    assert main([str(folder), "--report", str(evaluation)]) == 2
+        write_card(folder, evaluation / "nominal")
+    assert main([str(folder), "--report", str(evaluation / "nominal")]) == 2
     assert "does not evaluate Aerobat/PitchTrack-v1" in capsys.readouterr().err
     assert not (folder / CARD).exists()

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 from collections import Counter
 from pathlib import Path
@@ -197,8 +196,7 @@ def write_card(
     if target.get("line"):
         lines += ["", target["line"]]
     if robustness_dir is not None:
-        rob = load_json(robustness_dir / "robustness.json", what="robustness report")
-        text = _robustness_section(rob, task.env_id)
+        text = _robustness_section(robustness_dir, task.env_id)
         lines += ["", "## Held-out physics", "", *text]
     lines += ["", "## Known failure modes", ""]
     rows = _episodes(report_dir, task.env_id)
@@ -243,14 +241,14 @@ def write_card(
     return path
 
 
-def _robustness_section(rob: dict[str, Any], env_id: str) -> list[str]:
-    task = rob.get("tasks", {}).get(env_id)
-    if task is None:
-        return [f"(robustness.json does not evaluate {env_id})"]
-    table = task.get("markdown")
-    if isinstance(table, str):
-        return [table.rstrip()]
-    return ["```json", json.dumps(task, indent=1)[:4000], "```"]
+def _robustness_section(robustness_dir: Path, env_id: str) -> list[str]:
+    from agents.evaluation.robustness import load_robustness, markdown_robustness
+
+    data = dict(load_robustness(robustness_dir / "robustness.json"))
+    if env_id not in data.get("tasks", {}):
+        raise ConfigError(f"{robustness_dir}/robustness.json does not evaluate {env_id}")
+    data["tasks"] = {env_id: data["tasks"][env_id]}
+    return [markdown_robustness(data).rstrip()]
 
 
 def main(argv: list[str] | None = None) -> int:
