@@ -67,7 +67,8 @@ Aerobat/AttitudeHold-v1:
 # v2 (the robot as built, starting in flight). PitchHold-v2: the best trial (5) of its own
 # Optuna study, pitchhold-v2-200k (12 trials of 200k steps; docs/agents.md, "v2"), which is
 # PitchHold-v1's tuned block again. The other v2 tasks start from it (the anchor below) and
-# take their own study's best where that beats it.
+# take their own study's best where that beats it; they train 600k steps a seed (the 2-core
+# machine's budget for 15 seeds in one session; their learning curves: docs/agents.md).
 Aerobat/PitchHold-v2: &v2
   <<: *defaults
   n_steps: 128
@@ -80,9 +81,12 @@ Aerobat/PitchHold-v2: &v2
 
 Aerobat/PitchTrack-v2:
   <<: *v2
+  n_timesteps: 600000
 
 Aerobat/GustRejection-v2:
   <<: *v2
+  n_timesteps: 600000
 
 Aerobat/AttitudeHold-v2:
   <<: *v2
+  n_timesteps: 600000

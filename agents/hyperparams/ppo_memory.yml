@@ -1,0 +1,41 @@
+# The memory-policy comparison on the v2 tasks (docs/agents.md, "v2: a policy with memory"):
+# ppo.yml's v2 block with the last 5 observations stacked (one wingbeat at 50 Hz control and
+# 10 Hz flapping), everything else unchanged, so the stack is the only difference.
+#   python train.py --env Aerobat/PitchHold-v2 --hyperparams agents/hyperparams/ppo_memory.yml
+defaults: &defaults
+  policy: MlpPolicy
+  n_envs: 16
+  n_timesteps: 1000000
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 9
+  gamma: 0.99
+  gae_lambda: 0.9749999358231067
+  learning_rate: 0.0005632959559207648
+  clip_range: 0.2
+  ent_coef: 0.0007732975432348746
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-0.5381518127721943, activation_fn=nn.Tanh)"
+  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
+  frame_stack: 5
+
+train.py:
+  eval_freq: 50000
+  eval_episodes: 8
+  torch_threads: 1
+
+Aerobat/PitchHold-v2:
+  <<: *defaults
+
+Aerobat/PitchTrack-v2:
+  <<: *defaults
+  n_timesteps: 600000
+
+Aerobat/GustRejection-v2:
+  <<: *defaults
+  n_timesteps: 600000
+
+Aerobat/AttitudeHold-v2:
+  <<: *defaults
+  n_timesteps: 600000
