@@ -204,6 +204,15 @@ def test_the_target_is_not_applicable_where_the_baseline_is_not_the_papers() -> 
     v = _verdict(meta, {BASELINE_ROLL_LABEL: base, "PPO s": ppo}, 50, False)
     assert v["status"] == "n/a" and "pitch only" in verdict_line("Aerobat/AttitudeHold-v1", v)
     assert _verdict(_meta(**{"PPO s": ("PPO", False, [0])}), {"PPO s": ppo}, 50, False) is None
+    # from v2 on the target names eq. 8 plus the roll term: it is judged
+    est = {BASELINE_ROLL_LABEL: base, "PPO s": ppo}
+    v1 = _verdict(meta, est, 50, False, env_id="Aerobat/AttitudeHold-v1")
+    v2 = _verdict(meta, est, 50, False, env_id="Aerobat/AttitudeHold-v2")
+    assert (
+        v1["status"] == "n/a"
+        and v2["status"] == "PASS"
+        and v2["baseline_row"] == BASELINE_ROLL_LABEL
+    )
 
 
 # held-out seeds

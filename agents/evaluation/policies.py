@@ -29,6 +29,17 @@ def paper_controller_applies(env) -> bool:
     return not env.unwrapped.task.hold_roll
 
 
+def baseline_is_judged(env_id: str, label: str) -> bool:
+    """Whether a task's target verdict compares PPO with its baseline row ``label``: always
+    for the paper's controller; for eq. 8 plus our roll term (AttitudeHold) from v2 on, whose
+    target names that controller (docs/evaluation.md), and not on v1, where it is a
+    reference row only."""
+    if label == BASELINE_LABEL:
+        return True
+    version = env_id.rpartition("-v")[2]
+    return label == BASELINE_ROLL_LABEL and version.isdigit() and int(version) >= 2
+
+
 def make_env(env_id: str, env_kwargs: dict, where: str, **kwargs):
     """``gym.make`` with the env_kwargs of a run's config; ConfigError names them if refused."""
     import gymnasium as gym

@@ -39,7 +39,12 @@ from agents.evaluation.intervals import (
     target_verdict,
     verdict_line,
 )
-from agents.evaluation.policies import BASELINE_GROUP, BASELINE_LABEL, PPO_GROUP, TaskJob
+from agents.evaluation.policies import (
+    BASELINE_GROUP,
+    PPO_GROUP,
+    TaskJob,
+    baseline_is_judged,
+)
 from agents.evaluation.report import _cell, seeds_text
 
 #: ``robustness.json``'s format tag.
@@ -259,7 +264,7 @@ def robustness_report(
             if b is not None and p is not None:
                 b_rmse = b["rmse"]["value"]
                 entry["change"] = p["rmse"]["value"] / b_rmse - 1.0 if b_rmse > 0 else None
-                if base_name == BASELINE_LABEL:
+                if base_name is not None and baseline_is_judged(env_id, base_name):
                     v = target_verdict(
                         _estimate(b["rmse"]), _estimate(p["rmse"]), b["survival"]["value"],
                         p["survival"]["value"], reduction=ROBUST_REDUCTION, metric=metric,
@@ -298,11 +303,12 @@ def robustness_report(
 def _task_verdict(
     env_id: str, base: str | None, per: Mapping[str, Mapping[str, Any]], shortfalls: list[str]
 ) -> dict[str, Any] | None:
-    """PASS / FAIL over every condition, n/a where the baseline is not the paper's, None
+    """PASS / FAIL over every condition, n/a where the baseline is not judged
+    (:func:`~agents.evaluation.policies.baseline_is_judged`), None
     without both a baseline and PPO."""
     if base is None or any(c["ppo"] is None for c in per.values()):
         return None
-    if base != BASELINE_LABEL:
+    if not baseline_is_judged(env_id, base):
         from agents.evaluation.run import NOT_APPLICABLE
 
         v: dict[str, Any] = {"status": "n/a", "met": None, "reason": NOT_APPLICABLE}

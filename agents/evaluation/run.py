@@ -32,10 +32,10 @@ from agents.evaluation.intervals import (
 from agents.evaluation.plots import TRACE_EPISODES, interval_plot, pitch_traces
 from agents.evaluation.policies import (
     BASELINE_GROUP,
-    BASELINE_LABEL,
     PPO_GROUP,
     Entry,
     TaskJob,
+    baseline_is_judged,
     make_env,
 )
 from agents.evaluation.report import (
@@ -305,8 +305,9 @@ def evaluate(
             }
         not_held_out = {r: s for r, s in held_out.items() if r in task["runs"]}
         target = _verdict(
-            task["rows"], row_estimates, len(seeds), bool(not_held_out), target_metric(env_id)
-        )
+            task["rows"], row_estimates, len(seeds), bool(not_held_out), target_metric(env_id),
+            env_id,
+        )  # fmt: skip
         if target is not None:
             target["line"] = verdict_line(env_id, target)
         report_tasks[env_id] = {
@@ -364,16 +365,18 @@ def _verdict(
     episodes: int,
     overlapping: bool,
     metric: str = TARGET_METRIC,
+    env_id: str = "",
 ) -> dict[str, Any] | None:
     """The target on a task with a baseline row and PPO rows, judged on the PPO row over all
     its runs (the aggregate when there are several), on ``metric`` (the task's
     :func:`~agents.evaluation.intervals.target_metric`): PASS / FAIL, or n/a where the baseline
-    is not the paper's controller (AttitudeHold); None without both kinds of row."""
+    is not judged (:func:`~agents.evaluation.policies.baseline_is_judged`: AttitudeHold-v1's
+    eq. 8 plus roll term); None without both kinds of row."""
     base = next((n for n, r in meta.items() if r["group"] == BASELINE_GROUP), None)
     ppo_rows = [n for n, r in meta.items() if r["group"] == PPO_GROUP]
     if base is None or not ppo_rows:
         return None
-    if base != BASELINE_LABEL:
+    if not baseline_is_judged(env_id, base):
         return {"status": "n/a", "met": None, "reason": NOT_APPLICABLE}
     ppo = next((n for n in ppo_rows if meta[n]["aggregate"]), ppo_rows[0])
     b, p = estimates[base], estimates[ppo]
