@@ -67,8 +67,9 @@ Aerobat/AttitudeHold-v1:
 # v2 (the robot as built, starting in flight). PitchHold-v2: the best trial (5) of its own
 # Optuna study, pitchhold-v2-200k (12 trials of 200k steps; docs/agents.md, "v2"), which is
 # PitchHold-v1's tuned block again. The other v2 tasks start from it (the anchor below) and
-# take their own study's best where that beats it; they train 600k steps a seed (the 2-core
-# machine's budget for 15 seeds in one session; their learning curves: docs/agents.md).
+# take their own study's best where that beats it. PitchTrack trains 600k steps a seed,
+# GustRejection and AttitudeHold 500k: what the 2-core machine gave 15 seeds in one session
+# (their learning curves: docs/agents.md).
 Aerobat/PitchHold-v2: &v2
   <<: *defaults
   n_steps: 128
@@ -85,8 +86,8 @@ Aerobat/PitchTrack-v2:
 
 Aerobat/GustRejection-v2:
   <<: *v2
-  n_timesteps: 600000
+  n_timesteps: 500000
 
 Aerobat/AttitudeHold-v2:
   <<: *v2
-  n_timesteps: 600000
+  n_timesteps: 500000

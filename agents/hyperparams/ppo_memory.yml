@@ -34,8 +34,8 @@ Aerobat/PitchTrack-v2:
 
 Aerobat/GustRejection-v2:
   <<: *defaults
-  n_timesteps: 600000
+  n_timesteps: 500000
 
 Aerobat/AttitudeHold-v2:
   <<: *defaults
-  n_timesteps: 600000
+  n_timesteps: 500000
