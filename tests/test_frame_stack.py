@@ -351,12 +351,12 @@ def test_a_study_over_frame_stack_trains_each_trial_with_its_stack(tmp_path):
 
 
 def test_the_memory_comparison_file_differs_from_the_shipped_blocks_only_in_the_stack() -> None:
-    """agents/hyperparams/ppo_memory.yml is the v2 blocks of ppo.yml with frame_stack 5: the
-    stack is the only difference the comparison measures."""
+    """agents/hyperparams/ppo_memory.yml is ppo.yml's PitchHold-v2 block with frame_stack 5:
+    the stack is the only difference the comparison measures."""
     from agents.ppo import load_hyperparams
 
     root = Path(__file__).resolve().parent.parent / "agents" / "hyperparams"
-    for task in ("PitchHold", "PitchTrack", "GustRejection", "AttitudeHold"):
+    for task in ("PitchHold",):
         env_id = f"Aerobat/{task}-v2"
         shipped = load_hyperparams(env_id, root / "ppo.yml")
         memory = load_hyperparams(env_id, root / "ppo_memory.yml")

@@ -84,9 +84,18 @@ Aerobat/PitchTrack-v2:
   <<: *v2
   n_timesteps: 600000
 
+# GustRejection-v2: the best trial (5) of its own study, gustrejection-v2-200k (10 trials of
+# 200k steps; last evaluation -182, next best -400): a slower learner (learning rate 6.7e-5,
+# 19 epochs, gamma 0.995) still improving at 200k
 Aerobat/GustRejection-v2:
   <<: *v2
   n_timesteps: 500000
+  n_epochs: 19
+  gamma: 0.995
+  gae_lambda: 0.9027306636027326
+  learning_rate: 6.730576670514285e-05
+  ent_coef: 6.878125535512197e-05
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.1776951261782598, activation_fn=nn.Tanh)"
 
 Aerobat/AttitudeHold-v2:
   <<: *v2

@@ -1,7 +1,8 @@
-# The memory-policy comparison on the v2 tasks (docs/agents.md, "v2: a policy with memory"):
-# ppo.yml's v2 block with the last 5 observations stacked (one wingbeat at 50 Hz control and
+# The memory-policy comparison (docs/agents.md, "v2: a policy with memory"): ppo.yml's
+# PitchHold-v2 block with the last 5 observations stacked (one wingbeat at 50 Hz control and
 # 10 Hz flapping), everything else unchanged, so the stack is the only difference.
-#   python train.py --env Aerobat/PitchHold-v2 --hyperparams agents/hyperparams/ppo_memory.yml
+#   python train.py --env Aerobat/PitchHold-v2 --hyperparams agents/hyperparams/ppo_memory.yml \
+#       --seed 0 --timesteps 600000
 defaults: &defaults
   policy: MlpPolicy
   n_envs: 16
@@ -27,15 +28,3 @@ train.py:
 
 Aerobat/PitchHold-v2:
   <<: *defaults
-
-Aerobat/PitchTrack-v2:
-  <<: *defaults
-  n_timesteps: 600000
-
-Aerobat/GustRejection-v2:
-  <<: *defaults
-  n_timesteps: 500000
-
-Aerobat/AttitudeHold-v2:
-  <<: *defaults
-  n_timesteps: 500000
