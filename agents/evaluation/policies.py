@@ -52,6 +52,32 @@ def make_env(env_id: str, env_kwargs: dict, where: str, **kwargs):
         ) from None
 
 
+def make_vector_env(env_id: str, env_kwargs: dict, where: str, num_envs: int):
+    """The registered vector env of ``env_id`` with ``num_envs`` rows and a run's env_kwargs
+    (``gym.make_vec``, ``vector_entry_point``), whose row i is the single env of
+    :func:`make_env` seeded alike, bit for bit: it steps its rows with the serial kernel, the
+    compiled code the single env runs (the threaded one is compiled on its own), so the
+    evaluation compiles nothing more than a single env does.
+
+    Raises:
+        ConfigError: the env refuses the env_kwargs (named).
+    """
+    import gymnasium as gym
+
+    try:
+        return gym.make_vec(
+            env_id,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            parallel=False,
+            **env_kwargs,
+        )
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{where}: env_kwargs {env_kwargs} are not accepted by {env_id}: {exc}"
+        ) from None
+
+
 def training_seeds(config: Mapping[str, Any], meta: Mapping[str, Any] | None) -> set[int]:
     """Episode seeds a run's training and its evaluations reset with (agents/training.py).
 
@@ -233,17 +259,38 @@ class RunPolicy:
 
         Each observation is normalized, then (``frame_stack`` > 1) pushed onto ``state``, the
         (..., frame_stack * obs_dim) stack of the previous call (None: an episode's first
-        step), which comes back as the new state: what ``VecNormalize`` then
-        ``VecFrameStack`` feed the policy in training."""
+        step; ``episode_start``, (n,) booleans, zeroes the rows whose episode starts now),
+        which comes back as the new state: what ``VecNormalize`` then ``VecFrameStack`` feed
+        the policy in training.
+
+        Row i of an (n, obs_dim) batch gets exactly the action that row alone gets, bit for
+        bit (:meth:`_act_rows`): the evaluation flies many episodes as one batch and records
+        what it would record one episode at a time."""
         obs = np.asarray(observation, dtype=np.float64)
         if self.stats is not None:
             obs = self.stats.normalize_obs(obs)
         obs = obs.astype(np.float32)
         if self.frame_stack == 1:
-            return self.model.predict(obs, state, episode_start, deterministic)
+            if obs.ndim == 1:
+                return self.model.predict(obs, state, episode_start, deterministic)
+            return self._act_rows(obs, deterministic), state
         stack = push_frame(state, obs, self.frame_stack, episode_start)
-        action, _ = self.model.predict(stack, None, None, deterministic)
+        if stack.ndim == 1:
+            action, _ = self.model.predict(stack, None, None, deterministic)
+        else:
+            action = self._act_rows(stack, deterministic)
         return action, stack
+
+    def _act_rows(self, inputs: np.ndarray, deterministic: bool) -> np.ndarray:
+        """(n, act_dim) float32 actions of (n, model_obs_dim) float32 policy inputs, row i
+        exactly ``model.predict(inputs[i])``.
+
+        The network runs once per row, on a batch of one, as for a single observation: torch
+        computes a (1, k) and an (n, k) matrix product with different kernels (matrix-vector
+        and matrix-matrix, which sum in different orders), so row i of one batched forward
+        pass differs from the same row alone in the last bits (up to about 7e-7 on a 128-wide
+        policy), and through the flight's chaos in the episode."""
+        return np.stack([self.model.predict(x, None, None, deterministic)[0] for x in inputs])
 
 
 def policy_labels(runs: list[Path]) -> list[str]:

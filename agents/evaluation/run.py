@@ -13,7 +13,13 @@ from typing import Any
 import numpy as np
 
 from agents.errors import ConfigError
-from agents.evaluation.episodes import METRICS, TABLE_METRICS, beat_samples, run_episode
+from agents.evaluation.episodes import (
+    METRICS,
+    TABLE_METRICS,
+    beat_samples,
+    run_episode,
+    run_episodes,
+)
 from agents.evaluation.intervals import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -37,6 +43,7 @@ from agents.evaluation.policies import (
     TaskJob,
     baseline_is_judged,
     make_env,
+    make_vector_env,
 )
 from agents.evaluation.report import (
     FORMAT,
@@ -214,10 +221,15 @@ def evaluate(
     video: bool = False,
     settings: dict[str, Any] | None = None,
     desc: str = "episodes",
+    batched: bool = True,
 ) -> dict[str, Any]:
     """Fly every entry of every task on ``seeds``, then write the results to ``out``.
 
-    ``desc`` names the progress bar (``evaluate.py --physics``: the condition).
+    ``desc`` names the progress bar (``evaluate.py --physics``: the condition). ``batched``
+    flies each policy's episodes on a task together, as the rows of one vector env
+    (:func:`~agents.evaluation.episodes.run_episodes`); False flies them one at a time on the
+    prepared single env (:func:`~agents.evaluation.episodes.run_episode`). Both record the
+    same episodes, bit for bit, so the outputs are the same files.
 
     Returns:
         The report (what ``report.json`` holds; :func:`~agents.evaluation.report.markdown_table`
@@ -241,13 +253,23 @@ def evaluate(
             drawn = _drawn(job)
             for e, env in zip(job.entries, p.envs, strict=True):
                 pol = e.policy if e.policy is not None else BaselinePolicy.for_env(env)
+                if batched:
+                    where = f"{e.run}/config.yaml" if e.run else "the baseline"
+
+                    def make_venv(n: int, env_id=job.env_id, kw=e.env_kwargs, where=where):
+                        return make_vector_env(env_id, kw, where, n)
+
+                    flown = run_episodes(make_venv, pol, seeds, on_end=bar.update)
+                else:
+                    flown = []
+                    for seed in seeds:
+                        flown.append(run_episode(env, pol, seed))
+                        bar.update()
                 rows = []
-                for seed in seeds:
-                    ep = run_episode(env, pol, seed)
+                for seed, ep in zip(seeds, flown, strict=True):
                     rows.append(ep.row)
                     if e.label in drawn and len(traces.get(e.label, [])) < TRACE_EPISODES:
                         traces.setdefault(e.label, []).append((seed, ep.trace))
-                    bar.update()
                 episodes += [
                     {
                         "task": job.env_id,
