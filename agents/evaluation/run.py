@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -245,6 +246,7 @@ def evaluate(
     tasks: dict[str, dict[str, Any]] = {}
     scores: dict[tuple[str, str], np.ndarray] = {}
     figures: list[Path] = []
+    restore_threads = _one_torch_thread()
     try:
         for p in prepared:
             job = p.job
@@ -310,6 +312,7 @@ def evaluate(
             runs = {str(e.run) for e in job.entries if e.run is not None}
             tasks[job.env_id] = {"rows": rows_meta, "traces": traces, "runs": runs}
     finally:
+        restore_threads()
         bar.close()
         for p in prepared:
             p.close()
@@ -369,6 +372,24 @@ def evaluate(
     written += [out / REPORT_JSON, out / REPORT_MD, *figures]
     print(f"\nwrote {out}/: " + ", ".join(p.name for p in written))
     return report
+
+
+def _one_torch_thread() -> Callable[[], None]:
+    """Run torch on one intra-op thread while the episodes fly (when torch is loaded, i.e. a
+    trained run is evaluated); returns the function that restores the previous count.
+
+    A policy acts on one observation at a time (:meth:`RunPolicy.predict
+    <agents.evaluation.policies.RunPolicy.predict>`), a product too small for a second thread
+    to help, while handing it to one makes every step wait for that thread: on the loaded
+    2-core machine a 128-wide policy's ``predict`` took 8 ms with torch's default two threads
+    and 0.16 ms with one. A single row's actions do not depend on the count (checked for
+    every shipped run on 1,500 observations each, and by tests/test_batched_evaluation.py)."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        return lambda: None
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    return lambda: torch.set_num_threads(before)
 
 
 def _drawn(job: TaskJob) -> set[str]:
