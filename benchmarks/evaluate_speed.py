@@ -26,6 +26,7 @@ import resource
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         task = ROOT / "agents" / "trained" / args.env.split("/")[-1]
         runs = sorted(p for p in task.glob("seed*") if p.is_dir())
     seeds = list(range(1000, 1000 + args.seeds))
-    policies = [("baseline", None, {})]
+    policies: list[tuple[str, Any, dict]] = [("baseline", None, {})]
     for run in runs:
         pol = RunPolicy(run)
         policies.append((run.name, pol, pol.env_kwargs))
@@ -84,13 +85,13 @@ def main(argv: list[str] | None = None) -> int:
 
     best = {"sequential": [np.inf, np.inf], "batched": [np.inf, np.inf]}
     for r in range(args.repeats):
-        flown = {}
+        flown: dict[str, list] = {}
         for mode in ("sequential", "batched") if r % 2 == 0 else ("batched", "sequential"):
             c0, w0 = _user_cpu(), time.perf_counter()
             flown[mode] = []
             for _, pol, kw in policies:
                 env = make_env(args.env, kw, "")
-                policy = pol if pol is not None else BaselinePolicy.for_env(env)
+                policy: Any = pol if pol is not None else BaselinePolicy.for_env(env)
                 if mode == "sequential":
                     flown[mode] += [run_episode(env, policy, s) for s in seeds]
                 else:

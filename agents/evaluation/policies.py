@@ -289,8 +289,40 @@ class RunPolicy:
         computes a (1, k) and an (n, k) matrix product with different kernels (matrix-vector
         and matrix-matrix, which sum in different orders), so row i of one batched forward
         pass differs from the same row alone in the last bits (up to about 7e-7 on a 128-wide
-        policy), and through the flight's chaos in the episode."""
-        return np.stack([self.model.predict(x, None, None, deterministic)[0] for x in inputs])
+        policy), and through the flight's chaos in the episode.
+
+        A deterministic PPO ``MlpPolicy`` (diagonal Gaussian, unsquashed: every run trained
+        here) runs the steps of ``model.predict`` that compute its action, the actor's layers
+        and the clip to the action box, without the rest (checks, the distribution object),
+        which took half the time per row; other policies go through ``model.predict`` row by
+        row."""
+        import torch
+        from gymnasium import spaces
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy, BaseModel
+
+        policy = self.model.policy
+        plain = (
+            type(policy) is ActorCriticPolicy
+            and type(policy.action_dist) is DiagGaussianDistribution
+            and not policy.squash_output
+            and isinstance(policy.action_space, spaces.Box)
+        )
+        if not (deterministic and plain):
+            return np.stack([self.model.predict(x, None, None, deterministic)[0] for x in inputs])
+        policy.set_training_mode(False)
+        box = policy.action_space
+        shape = policy.observation_space.shape
+        means = []
+        with torch.no_grad():
+            for x in inputs:
+                # as BaseModel.obs_to_tensor: a copy of the row, shaped as a batch of one
+                obs = torch.as_tensor(np.array(x).reshape((1, *shape)), device=policy.device)
+                features = BaseModel.extract_features(policy, obs, policy.pi_features_extractor)
+                mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+                means.append(mean.cpu().numpy())
+        # the deterministic action of a diagonal Gaussian is its mean (``mode()``)
+        return np.clip(np.concatenate(means).reshape((-1, *box.shape)), box.low, box.high)
 
 
 def policy_labels(runs: list[Path]) -> list[str]:
