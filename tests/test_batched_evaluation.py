@@ -64,13 +64,15 @@ def _evaluate(env_id: str, run: Path, out: Path, batched: bool, physics: str | N
         ("Aerobat/GustRejection-v2", False, None),  # gusts and reference events per row
         ("Aerobat/AttitudeHold-v2", True, None),  # per-wing, a frame-stacked run
         ("Aerobat/PitchHold-v1", False, "sensor_noise"),  # noise drawn per row
+        ("Aerobat/PitchHold-v1", False, "mass"),  # domain randomization drawn per row
     ],
 )
 def test_the_batched_evaluation_writes_the_sequential_files_bit_for_bit(
     env_id, stacked, physics, tmp_path, tiny_run, request
 ):
     """The baseline and a tiny run (trained on PitchHold-v1; GustRejection-v2 has its spaces),
-    on three held-out seeds: episodes.csv, episodes.json and report.json are byte for byte
+    on three held-out seeds, nominal or under a held-out physics condition (sensor noise, mass
+    randomization): episodes.csv, episodes.json and report.json are byte for byte
     those of the sequential evaluation. Each case has episodes that fly to the time limit and
     episodes that terminate early (on PitchHold-v1 within the baseline's batch; on the v2
     tasks the tiny runs'), so rows of a batch end at different steps."""
