@@ -286,10 +286,10 @@ class RunPolicy:
         exactly ``model.predict(inputs[i])``.
 
         The network runs once per row, on a batch of one, as for a single observation: torch
-        computes a (1, k) and an (n, k) matrix product with different kernels (matrix-vector
-        and matrix-matrix, which sum in different orders), so row i of one batched forward
-        pass differs from the same row alone in the last bits (up to about 7e-7 on a 128-wide
-        policy), and through the flight's chaos in the episode.
+        does not compute the product of a (1, k) matrix as row i of an (n, k) one (another
+        kernel, which sums in another order), so row i of one batched forward pass differs
+        from the same row alone in the last bits (up to about 7e-7 on a 128-wide policy), and
+        through the flight's chaos in the episode.
 
         A deterministic PPO ``MlpPolicy`` (diagonal Gaussian, unsquashed: every run trained
         here) runs the steps of ``model.predict`` that compute its action, the actor's layers

@@ -382,8 +382,9 @@ def _one_torch_thread() -> Callable[[], None]:
     <agents.evaluation.policies.RunPolicy.predict>`), a product too small for a second thread
     to help, while handing it to one makes every step wait for that thread: on the 2-core
     machine, while other processes kept both cores busy, a 128-wide policy's ``predict`` took
-    8 ms with torch's default two threads and 0.16 ms with one. A single row's actions do not depend on the count (checked for
-    every shipped run on 1,500 observations each, and by tests/test_batched_evaluation.py)."""
+    8 ms with torch's default two threads and 0.16 ms with one. A single row's actions do not
+    depend on the count (checked for every shipped run on 1,500 observations each, and by
+    tests/test_batched_evaluation.py)."""
     torch = sys.modules.get("torch")
     if torch is None:
         return lambda: None
