@@ -5,15 +5,22 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.errors import ConfigError
-from agents.evaluation.episodes import METRICS, TABLE_METRICS, beat_samples, run_episode
+from agents.evaluation.episodes import (
+    METRICS,
+    TABLE_METRICS,
+    beat_samples,
+    run_episode,
+    run_episodes,
+)
 from agents.evaluation.intervals import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -37,6 +44,7 @@ from agents.evaluation.policies import (
     TaskJob,
     baseline_is_judged,
     make_env,
+    make_vector_env,
 )
 from agents.evaluation.report import (
     FORMAT,
@@ -214,10 +222,15 @@ def evaluate(
     video: bool = False,
     settings: dict[str, Any] | None = None,
     desc: str = "episodes",
+    batched: bool = True,
 ) -> dict[str, Any]:
     """Fly every entry of every task on ``seeds``, then write the results to ``out``.
 
-    ``desc`` names the progress bar (``evaluate.py --physics``: the condition).
+    ``desc`` names the progress bar (``evaluate.py --physics``: the condition). ``batched``
+    flies each policy's episodes on a task together, as the rows of one vector env
+    (:func:`~agents.evaluation.episodes.run_episodes`); False flies them one at a time on the
+    prepared single env (:func:`~agents.evaluation.episodes.run_episode`). Both record the
+    same episodes, bit for bit, so the outputs are the same files.
 
     Returns:
         The report (what ``report.json`` holds; :func:`~agents.evaluation.report.markdown_table`
@@ -233,6 +246,7 @@ def evaluate(
     tasks: dict[str, dict[str, Any]] = {}
     scores: dict[tuple[str, str], np.ndarray] = {}
     figures: list[Path] = []
+    restore_threads = _one_torch_thread()
     try:
         for p in prepared:
             job = p.job
@@ -241,13 +255,23 @@ def evaluate(
             drawn = _drawn(job)
             for e, env in zip(job.entries, p.envs, strict=True):
                 pol = e.policy if e.policy is not None else BaselinePolicy.for_env(env)
+                if batched:
+                    where = f"{e.run}/config.yaml" if e.run else "the baseline"
+
+                    def make_venv(n: int, env_id=job.env_id, kw=e.env_kwargs, where=where):
+                        return make_vector_env(env_id, kw, where, n)
+
+                    flown = run_episodes(make_venv, pol, seeds, on_end=bar.update)
+                else:
+                    flown = []
+                    for seed in seeds:
+                        flown.append(run_episode(env, pol, seed))
+                        bar.update()
                 rows = []
-                for seed in seeds:
-                    ep = run_episode(env, pol, seed)
+                for seed, ep in zip(seeds, flown, strict=True):
                     rows.append(ep.row)
                     if e.label in drawn and len(traces.get(e.label, [])) < TRACE_EPISODES:
                         traces.setdefault(e.label, []).append((seed, ep.trace))
-                    bar.update()
                 episodes += [
                     {
                         "task": job.env_id,
@@ -288,6 +312,7 @@ def evaluate(
             runs = {str(e.run) for e in job.entries if e.run is not None}
             tasks[job.env_id] = {"rows": rows_meta, "traces": traces, "runs": runs}
     finally:
+        restore_threads()
         bar.close()
         for p in prepared:
             p.close()
@@ -347,6 +372,25 @@ def evaluate(
     written += [out / REPORT_JSON, out / REPORT_MD, *figures]
     print(f"\nwrote {out}/: " + ", ".join(p.name for p in written))
     return report
+
+
+def _one_torch_thread() -> Callable[[], None]:
+    """Run torch on one intra-op thread while the episodes fly (when torch is loaded, i.e. a
+    trained run is evaluated); returns the function that restores the previous count.
+
+    A policy acts on one observation at a time (:meth:`RunPolicy.predict
+    <agents.evaluation.policies.RunPolicy.predict>`), a product too small for a second thread
+    to help, while handing it to one makes every step wait for that thread: on the 2-core
+    machine, while other processes kept both cores busy, a 128-wide policy's ``predict`` took
+    8 ms with torch's default two threads and 0.16 ms with one. A single row's actions do not
+    depend on the count (checked for every shipped run on 1,500 observations each, and by
+    tests/test_batched_evaluation.py)."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        return lambda: None
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    return lambda: torch.set_num_threads(before)
 
 
 def _drawn(job: TaskJob) -> set[str]:
