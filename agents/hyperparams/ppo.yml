@@ -97,6 +97,15 @@ Aerobat/GustRejection-v2:
   ent_coef: 6.878125535512197e-05
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.1776951261782598, activation_fn=nn.Tanh)"
 
+# AttitudeHold-v2: the best trial (2) of its own study, attitudehold-v2-200k (6 trials of 200k
+# steps; last evaluation -2528, next best -3421; every trial far from the baseline's return at
+# 200k): learning rate 5.3e-5, 16 epochs, gamma 0.995
 Aerobat/AttitudeHold-v2:
   <<: *v2
   n_timesteps: 500000
+  n_epochs: 16
+  gamma: 0.995
+  gae_lambda: 0.9189344304966457
+  learning_rate: 5.289517987346848e-05
+  ent_coef: 5.936873372035229e-08
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.3691432981516323, activation_fn=nn.Tanh)"
