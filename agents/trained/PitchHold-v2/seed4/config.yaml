@@ -1,0 +1,35 @@
+env_id: Aerobat/PitchHold-v2
+seed: 4
+timesteps: 1001472
+hyperparams:
+  eval_freq: 50000
+  eval_episodes: 8
+  torch_threads: 1
+  policy: MlpPolicy
+  n_envs: 16
+  n_timesteps: 1000000
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 9
+  gamma: 0.99
+  gae_lambda: 0.9749999358231067
+  learning_rate: 0.0005632959559207648
+  clip_range: 0.2
+  ent_coef: 0.0007732975432348746
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch:
+      pi:
+      - 128
+      - 128
+      vf:
+      - 128
+      - 128
+    log_std_init: -0.5381518127721943
+    activation_fn: tanh
+  normalize:
+    norm_obs: true
+    norm_reward: true
+    clip_obs: 10.0
+  env_kwargs: {}
