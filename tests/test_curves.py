@@ -52,3 +52,13 @@ def test_the_report_and_the_command_read_run_folders(tmp_path, capsys) -> None:
     assert (tmp_path / "c.png").stat().st_size > 1000
     assert main([str(tmp_path)]) == 2
     assert "no run folders with eval/evaluations.npz" in capsys.readouterr().err
+
+
+def test_costs_are_judged_in_decades_so_ten_times_the_final_cost_is_not_a_plateau() -> None:
+    # -1000, then -90 for nine evaluations, then -10: by the plain difference the curve would
+    # be within 10 % of its improvement (99) from the second evaluation; in decades of the cost
+    # (3 to 1, band 0.2: a cost below 15.8) only from the drop to -10 at 550k
+    returns = np.array([-1000.0] + [-90.0] * 9 + [-10.0] * 10)
+    assert plateau(STEPS, returns)["step"] == 550_000
+    mixed = np.array([-50.0] + [10.0] * 19)  # not all costs: the plain difference
+    assert plateau(STEPS, mixed)["step"] == 100_000

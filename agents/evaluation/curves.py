@@ -6,7 +6,10 @@ run folder of a shipped task folder (or any run folders), plots the mean evaluat
 each seed and of all seeds against the step, and reports the **steps to plateau**: the first
 evaluation from which the mean return over the seeds stays within ``PLATEAU_FRACTION`` (10 %) of
 the whole improvement from its first evaluation to its final level (the mean of the last
-``FINAL_EVALS`` evaluations). A curve that is still rising at the end has its plateau at its last
+``FINAL_EVALS`` evaluations). When every return is negative (a cost, as on every Aerobat task)
+the improvement is measured in decades of the cost, -log10(-return): the costs fall from
+thousands to tens, and 10 % of the plain difference would call a curve flat at ten times its
+final cost. A curve that is still rising at the end has its plateau at its last
 evaluations, and the report says so (``still_rising``)::
 
     python -m agents.evaluation.curves agents/trained/PitchHold-v2 --out curves.png
@@ -58,10 +61,15 @@ def plateau(steps: np.ndarray, returns: np.ndarray) -> dict[str, Any]:
         level, the first evaluation's return, and whether the curve is still climbing: a line
         fitted to its last third (at least 4 evaluations) rises by more than the band over it.
     """
-    final = float(np.mean(returns[-FINAL_EVALS:]))
-    first = float(returns[0])
+    returns = np.asarray(returns, dtype=float)
+    # all costs (negative returns) spanning decades: judged on the decades of the cost,
+    # -log10(-return), so that 10 % means a factor (10 % of 2 decades: x1.6), not 10 % of the
+    # first evaluation's huge cost
+    y = -np.log10(-returns) if np.all(returns < 0) else returns
+    final = float(np.mean(y[-FINAL_EVALS:]))
+    first = float(y[0])
     band = PLATEAU_FRACTION * abs(final - first)
-    inside = returns >= final - band
+    inside = y >= final - band
     # the first index from which every later evaluation is inside the band
     outside = np.flatnonzero(~inside)
     k = int(outside[-1] + 1) if outside.size else 0
@@ -69,9 +77,14 @@ def plateau(steps: np.ndarray, returns: np.ndarray) -> dict[str, Any]:
     tail = max(4, len(steps) // 3)
     rising = False
     if len(steps) >= tail:
-        slope = np.polyfit(steps[-tail:], returns[-tail:], 1)[0]
+        slope = np.polyfit(steps[-tail:], y[-tail:], 1)[0]
         rising = bool(slope * (steps[-1] - steps[-tail]) > band)
-    return {"step": int(steps[k]), "final": final, "first": first, "still_rising": rising}
+    return {
+        "step": int(steps[k]),
+        "final": float(np.mean(returns[-FINAL_EVALS:])),
+        "first": float(returns[0]),
+        "still_rising": rising,
+    }
 
 
 def curves_report(runs: Sequence[Path]) -> dict[str, Any]:
@@ -97,7 +110,8 @@ def curves_report(runs: Sequence[Path]) -> dict[str, Any]:
         "plateau_rule": (
             f"the first evaluation from which the mean return stays within "
             f"{PLATEAU_FRACTION:.0%} of the improvement from the first evaluation to the final "
-            f"level (mean of the last {FINAL_EVALS})"
+            f"level (mean of the last {FINAL_EVALS}), in decades of the cost when every "
+            "return is negative"
         ),
     }
 
