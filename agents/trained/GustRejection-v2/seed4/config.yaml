@@ -1,0 +1,35 @@
+env_id: Aerobat/GustRejection-v2
+seed: 4
+timesteps: 501760
+hyperparams:
+  eval_freq: 50000
+  eval_episodes: 8
+  torch_threads: 1
+  policy: MlpPolicy
+  n_envs: 16
+  n_timesteps: 500000
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 19
+  gamma: 0.995
+  gae_lambda: 0.9027306636027326
+  learning_rate: 6.730576670514285e-05
+  clip_range: 0.2
+  ent_coef: 6.878125535512197e-05
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch:
+      pi:
+      - 128
+      - 128
+      vf:
+      - 128
+      - 128
+    log_std_init: -1.1776951261782598
+    activation_fn: tanh
+  normalize:
+    norm_obs: true
+    norm_reward: true
+    clip_obs: 10.0
+  env_kwargs: {}
