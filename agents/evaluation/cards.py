@@ -47,6 +47,14 @@ def _cell(metric: dict[str, Any], key: str) -> str:
     return f"{v:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the working folder when inside it (a clone's ``results/...``)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def _run_facts(run: Path) -> dict[str, Any]:
     config = yaml.safe_load((run / "config.yaml").read_text())
     meta = load_json(run / "meta.json", what="run metadata")
@@ -134,7 +142,7 @@ def write_card(
         f"# {task.env_id}: PPO, {len(task.runs)} training seeds (model card)",
         "",
         "Written by `python -m agents.evaluation.cards` from this folder's run files and the",
-        f"evaluation in `{report_dir.name}`; regenerate it after retraining.",
+        f"evaluation in `{_shown(report_dir)}`; regenerate it after retraining.",
         "",
         "## Trained on",
         "",
