@@ -96,12 +96,13 @@ nav:
   - Studies:
       - Reproducing the paper: reproduction.md
       - Calibration: calibration.md
-      - Calibration as built (provisional): calibration_as_built.md
+      - Calibration as built: calibration_as_built.md
       - FDC sensitivity: sensitivity.md
       - Time step: timestep.md
   - Envs and agents:
       - Gymnasium tasks: envs.md
-      - Agents: agents.md
+      - Agents (v1): agents.md
+      - Agents on the robot as built (v2): agents_v2.md
       - Evaluation: evaluation.md
   - Engineering:
       - Benchmarks: benchmarks.md
