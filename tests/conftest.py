@@ -87,3 +87,15 @@ def tiny_agents(tmp_path_factory) -> Path:
 def tiny_run(tiny_agents) -> Path:
     """One tiny trained run folder (seed 0; read-only: copy before damaging)."""
     return tiny_agents / TASK_FOLDER / "seed0"
+
+
+def run_main(argv, capsys) -> tuple[int, str, str]:
+    """``evaluate.main(argv)`` as the command line runs it: (exit code, stdout, stderr)."""
+    from evaluate import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    got = capsys.readouterr()
+    return code, got.out, got.err

@@ -261,7 +261,7 @@ def test_each_registered_id_has_its_preset() -> None:
 def test_v2_presets_differ_from_v1_where_docs_envs_says() -> None:
     """Each v2 preset is its v1 task started in flight; the pitch tasks fly in the plane of
     symmetry; PitchTrack's references and GustRejection's gust speeds are the as-built robot's
-    (docs/envs.md, "The v2 tasks"). Nothing else differs."""
+    (docs/envs.md, "Version 2"). Nothing else differs."""
     deg = math.pi / 180.0
     for stem, v1 in TASKS.items():
         v2 = PRESETS["v2"][stem]

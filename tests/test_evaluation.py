@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_main
 
 import aerobat_gym  # noqa: F401
 from agents.evaluation.episodes import METRICS, TABLE_METRICS
@@ -37,17 +38,6 @@ ROOT = Path(__file__).resolve().parent.parent
 ENV_ID = "Aerobat/PitchHold-v1"
 FAST = ["--no-progress", "--bootstrap-reps", "200"]
 BASELINE = "baseline (paper eq. 8)"
-
-
-def _main(argv, capsys) -> tuple[int, str, str]:
-    from evaluate import main
-
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    got = capsys.readouterr()
-    return code, got.out, got.err
 
 
 # statistics
@@ -371,13 +361,13 @@ def test_one_shipped_task_and_the_run_and_episodes_options(tmp_path, capsys, tin
     """--shipped --env reads that task's shipped.json; --run is --runs (repeatable);
     --episodes N is seeds 1000 to 999 + N and excludes --seeds."""
     argv = ["--shipped", "--env", ENV_ID, "--agents-dir", str(tiny_agents), "--episodes", "1"]
-    code, _, err = _main([*argv, "--out", str(tmp_path / "a"), *FAST], capsys)
+    code, _, err = run_main([*argv, "--out", str(tmp_path / "a"), *FAST], capsys)
     assert code == 0, err
     report = json.loads((tmp_path / "a" / "report.json").read_text())
     assert list(report["tasks"]) == [ENV_ID] and report["seeds"] == [1000]
     runs = [str(tiny_agents / "PitchHold-v1" / f"seed{k}") for k in (0, 1)]
     argv = ["--env", ENV_ID, "--run", runs[0], "--run", runs[1], "--seeds", "1001"]
-    code, _, err = _main([*argv, "--out", str(tmp_path / "b"), *FAST], capsys)
+    code, _, err = run_main([*argv, "--out", str(tmp_path / "b"), *FAST], capsys)
     assert code == 0, err
     rows = json.loads((tmp_path / "b" / "report.json").read_text())["tasks"][ENV_ID]["rows"]
     assert list(rows) == ["PPO (2 seeds)", "PPO seed0", "PPO seed1"]
@@ -386,7 +376,7 @@ def test_one_shipped_task_and_the_run_and_episodes_options(tmp_path, capsys, tin
         (["--env", ENV_ID, "--baseline", "--episodes", "0"], r"valid: an integer in \[1, 10000\]"),
         (["--all-shipped", "--env", ENV_ID], "--all-shipped evaluates every task"),
     ):
-        code, _, err = _main([*bad, "--out", str(tmp_path / "c")], capsys)
+        code, _, err = run_main([*bad, "--out", str(tmp_path / "c")], capsys)
         assert code == 2 and re.search(says, err), err
         assert not (tmp_path / "c").exists()
 
@@ -395,7 +385,7 @@ def test_the_baseline_on_attitudehold_is_labelled_as_ours(tmp_path, capsys) -> N
     from agents.evaluation.policies import BASELINE_ROLL_LABEL
 
     argv = ["--env", "Aerobat/AttitudeHold-v1", "--baseline", "--episodes", "1"]
-    code, _, err = _main([*argv, "--out", str(tmp_path / "o"), *FAST], capsys)
+    code, _, err = run_main([*argv, "--out", str(tmp_path / "o"), *FAST], capsys)
     assert code == 0, err
     task = json.loads((tmp_path / "o" / "report.json").read_text())["tasks"]
     assert list(task["Aerobat/AttitudeHold-v1"]["rows"]) == [BASELINE_ROLL_LABEL]
@@ -436,7 +426,7 @@ def test_the_training_callback_measures_episodes_as_the_evaluation_does() -> Non
 
 def test_a_run_evaluated_on_its_training_seeds_is_not_held_out(tmp_path, capsys, tiny_run):
     argv = ["--env", ENV_ID, "--runs", str(tiny_run), "--seeds", "1-2", "--out"]
-    code, stdout, err = _main([*argv, str(tmp_path / "out"), *FAST], capsys)
+    code, stdout, err = run_main([*argv, str(tmp_path / "out"), *FAST], capsys)
     assert code == 0, err
     # seed 0 with 2 robots: training reset with seeds 0 and 1
     assert f"note: seeds 1 reset {tiny_run}'s training or its evaluations" in stdout
@@ -479,7 +469,7 @@ def test_bad_shipped_json_gives_one_clear_error(tmp_path, capsys, tiny_agents, e
     edit(data)
     path.write_text(json.dumps(data))
     out = tmp_path / "out"
-    code, _, err = _main(["--shipped", "--agents-dir", str(agents), "--out", str(out)], capsys)
+    code, _, err = run_main(["--shipped", "--agents-dir", str(agents), "--out", str(out)], capsys)
     lines = [ln for ln in err.splitlines() if "error:" in ln]
     assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
     assert re.search(says, lines[0]), lines[0]
@@ -489,7 +479,7 @@ def test_bad_shipped_json_gives_one_clear_error(tmp_path, capsys, tiny_agents, e
 def test_no_shipped_agents_is_a_clear_error(tmp_path, capsys) -> None:
     (tmp_path / "agents" / "PitchHold-v0").mkdir(parents=True)  # a stale folder: skipped
     argv = ["--shipped", "--agents-dir", str(tmp_path / "agents"), "--out", str(tmp_path / "o")]
-    code, _, err = _main(argv, capsys)
+    code, _, err = run_main(argv, capsys)
     assert code == 2 and "error: no shipped agents in" in err and "shipped.json" in err
     assert not (tmp_path / "o").exists()
 
@@ -557,7 +547,7 @@ def test_video_option_writes_the_episode_in_real_time(tmp_path, capsys) -> None:
     from agents.evaluation.video import frame_stride, video_duration
 
     argv = ["--env", ENV_ID, "--baseline", "--episodes", "1", "--video"]
-    code, _, err = _main([*argv, "--out", str(tmp_path / "o"), *FAST], capsys)
+    code, _, err = run_main([*argv, "--out", str(tmp_path / "o"), *FAST], capsys)
     assert code == 0, err
     (video,) = (tmp_path / "o").glob("video_*")
     assert video.name == "video_PitchHold-v1_baseline__paper_eq__8_.mp4"

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import run_main
 
 import aerobat_gym  # noqa: F401
 from agents.errors import ConfigError
@@ -28,17 +29,6 @@ ENV_ID = "Aerobat/PitchHold-v1"
 FAST = ["--no-progress", "--bootstrap-reps", "200"]
 DR_SCALES = ("spring_scale", "damper_scale", "aero_scale", "fdc_bandwidth_scale")
 MASSES = ("mass_scale_body", "mass_scale_humerus", "mass_scale_radius")
-
-
-def _main(argv, capsys) -> tuple[int, str, str]:
-    from evaluate import main
-
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    got = capsys.readouterr()
-    return code, got.out, got.err
 
 
 def _env(name: str, env_id: str = ENV_ID, **own):
@@ -141,13 +131,13 @@ def test_unknown_condition_names_are_refused_naming_the_valid_ones(tmp_path, cap
     assert rb.parse_conditions(["wind", "mass", "wind"]) == ["mass", "wind"]
     assert rb.parse_conditions(["all"]) == list(rb.CONDITIONS)
     argv = ["--env", ENV_ID, "--baseline", "--physics", "heavy", "--out", str(tmp_path / "o")]
-    code, _, err = _main(argv, capsys)
+    code, _, err = run_main(argv, capsys)
     assert code == 2 and "heavy" in err and "fdc_bandwidth" in err and "all" in err
     assert not (tmp_path / "o").exists()
 
 
 def test_the_help_names_every_condition(capsys) -> None:
-    code, out, _ = _main(["--help"], capsys)
+    code, out, _ = run_main(["--help"], capsys)
     assert code == 0
     text = " ".join(out.split())
     for name in [*rb.CONDITIONS, rb.ALL]:
@@ -164,7 +154,9 @@ def test_a_run_that_already_has_the_feature_is_refused(tmp_path, capsys, tiny_ru
     (arg,) = feature
     cond = "mass" if arg == "domain_randomization" else "sensor_noise"
     argv = ["--env", ENV_ID, "--baseline", "--runs", str(run), "--episodes", "1", "--out"]
-    code, _, err = _main([*argv, str(tmp_path / "o"), "--physics", "nominal", cond, *FAST], capsys)
+    code, _, err = run_main(
+        [*argv, str(tmp_path / "o"), "--physics", "nominal", cond, *FAST], capsys
+    )
     assert code == 2, err
     assert f"{run}/config.yaml: env_kwargs set {arg}" in err and "not be held out" in err
     assert not (tmp_path / "o").exists()

@@ -57,7 +57,7 @@ TASKS: Mapping[str, TaskConfig] = MappingProxyType(
     {t.name: t for t in (PITCH_HOLD, PITCH_TRACK, GUST_REJECTION, ATTITUDE_HOLD)}
 )
 
-# The v2 tasks, on the robot as built (docs/envs.md, "The v2 tasks"): each starts in flight
+# The v2 tasks, on the robot as built (docs/envs.md, "Version 2"): each starts in flight
 # from the launch table. The pitch tasks fly in the plane of symmetry: their actions move both
 # wings alike and cannot act on the as-built robot's unstable lateral mode.
 

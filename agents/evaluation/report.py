@@ -44,23 +44,36 @@ def seeds_text(seeds: Sequence[int]) -> str:
     return ",".join(map(str, s))
 
 
-def load_results(results: Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
-    """A finished evaluation: its ``report.json`` as a dict, from the dict itself, the file,
-    or the evaluation folder.
+def load_tagged(
+    results: Mapping[str, Any] | str | Path, file: str, fmt: str, what: str
+) -> Mapping[str, Any]:
+    """A finished evaluation's JSON record ``file`` (format tag ``fmt``) as a dict, from the
+    dict itself, the file, or the evaluation folder; ``what`` names it in errors.
 
     Raises:
-        ValueError: not an evaluation's report (the message says what it is instead).
+        ValueError: not such a record.
     """
     if isinstance(results, Mapping):
         data = results
     else:
         path = Path(results)
         if path.is_dir():
-            path = path / REPORT_JSON
-        data = load_json(path, what="evaluation report")
-    if not isinstance(data, Mapping) or data.get("format") != FORMAT:
-        raise ValueError(f"not an evaluation report (format {FORMAT!r})")
+            path = path / file
+        data = load_json(path, what=what)
+    if not isinstance(data, Mapping) or data.get("format") != fmt:
+        article = "an" if what[0] in "aeiou" else "a"
+        raise ValueError(f"not {article} {what} (format {fmt!r})")
     return data
+
+
+def load_results(results: Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
+    """A finished evaluation: its ``report.json`` as a dict, from the dict itself, the file,
+    or the evaluation folder.
+
+    Raises:
+        ValueError: not an evaluation's report.
+    """
+    return load_tagged(results, REPORT_JSON, FORMAT, "evaluation report")
 
 
 def _cell(est: Mapping[str, Any] | None, fmt: str) -> str:

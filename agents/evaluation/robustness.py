@@ -28,7 +28,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from aerobat_gym._files import load_json
 from aerobat_gym.envs.config import DomainRandomization, SensorNoise
 from agents.errors import ConfigError
 from agents.evaluation.intervals import (
@@ -45,7 +44,7 @@ from agents.evaluation.policies import (
     TaskJob,
     baseline_is_judged,
 )
-from agents.evaluation.report import _cell, seeds_text
+from agents.evaluation.report import _cell, load_tagged, seeds_text
 
 #: ``robustness.json``'s format tag.
 FORMAT = "aerobat_gym.robustness.v1"
@@ -354,16 +353,7 @@ def load_robustness(results: Mapping[str, Any] | str | Path) -> Mapping[str, Any
     Raises:
         ValueError: not a robustness report.
     """
-    if isinstance(results, Mapping):
-        data = results
-    else:
-        path = Path(results)
-        if path.is_dir():
-            path = path / ROBUSTNESS_JSON
-        data = load_json(path, what="robustness report")
-    if not isinstance(data, Mapping) or data.get("format") != FORMAT:
-        raise ValueError(f"not a robustness report (format {FORMAT!r})")
-    return data
+    return load_tagged(results, ROBUSTNESS_JSON, FORMAT, "robustness report")
 
 
 def _change(x: float | None) -> str:
