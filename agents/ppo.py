@@ -23,8 +23,8 @@ DEFAULT_HYPERPARAMS = Path(__file__).parent / "hyperparams" / "ppo.yml"
 
 #: keys of a hyperparameter block that are not PPO constructor arguments
 _NON_PPO_KEYS = {
-    "n_envs", "n_timesteps", "normalize", "env_kwargs", "eval_freq", "eval_episodes",
-    "torch_threads", "frame_stack",
+    "n_envs", "n_timesteps", "normalize", "env_kwargs", "train_env_kwargs", "eval_freq",
+    "eval_episodes", "torch_threads", "frame_stack",
 }  # fmt: skip
 _PPO_KEYS = {
     "policy",
@@ -215,7 +215,7 @@ def validate_hyperparams(hp: Mapping[str, Any], where: str) -> None:
             raise ConfigError(
                 f"{where}: policy_kwargs.{key} = {v!r} is invalid; valid: true or false"
             )
-    for key in ("normalize", "env_kwargs"):
+    for key in ("normalize", "env_kwargs", "train_env_kwargs"):
         v = hp.get(key)
         if v not in (None, False) and not isinstance(v, Mapping):
             raise ConfigError(f"{where}: {key} = {v!r} must be a mapping (or false)")
@@ -232,8 +232,9 @@ def validate_hyperparams(hp: Mapping[str, Any], where: str) -> None:
     for key, low, low_in, high in _NORMALIZE_BOUNDS:
         if norm.get(key) is not None:
             _check_real(where, f"normalize.{key}", norm[key], low, low_in, high)
-    if any(not isinstance(k, str) for k in hp.get("env_kwargs") or {}):
-        raise ConfigError(f"{where}: env_kwargs keys must be argument names (strings)")
+    for key in ("env_kwargs", "train_env_kwargs"):
+        if any(not isinstance(k, str) for k in hp.get(key) or {}):
+            raise ConfigError(f"{where}: {key} keys must be argument names (strings)")
 
 
 def ppo_kwargs(hp: Mapping[str, Any]) -> dict[str, Any]:

@@ -82,16 +82,27 @@ def make_envs(env_id: str, hp: Mapping[str, Any], seed: int):
     """The training VecEnv (``n_envs`` robots) and the evaluation VecEnv (one), unnormalized
     and unstacked.
 
+    The training robots take ``env_kwargs`` with ``train_env_kwargs`` on top (sensor noise and
+    domain randomization to train on); the evaluation robot, like ``evaluate.py``, takes
+    ``env_kwargs`` alone: the task the agent is judged on.
+
     Raises:
-        ConfigError: the task refuses ``env_kwargs`` (the message names them).
+        ConfigError: the task refuses ``env_kwargs`` or ``train_env_kwargs`` (named).
     """
     from stable_baselines3.common.vec_env import VecMonitor
 
     from agents.vec_env import AerobatSB3VecEnv
 
     env_kwargs = dict(hp.get("env_kwargs") or {})
+    train_kwargs = {**env_kwargs, **(hp.get("train_env_kwargs") or {})}
     try:
-        venv = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=hp["n_envs"], **env_kwargs))
+        venv = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=hp["n_envs"], **train_kwargs))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"env_kwargs with train_env_kwargs, {train_kwargs}, are not accepted by {env_id}: "
+            f"{exc}"
+        ) from None
+    try:
         eval_env = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=1, **env_kwargs))
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"env_kwargs {env_kwargs} are not accepted by {env_id}: {exc}") from None

@@ -38,6 +38,9 @@ TRAINER_KEYS = {
     "eval_freq": "--eval-freq",
     "eval_episodes": "--eval-episodes",
     "torch_threads": "--num-threads",
+    # the training robots' extra env arguments (sensor noise, domain randomization): the zoo's
+    # --env-kwargs, with the block's env_kwargs given to its --eval-env-kwargs
+    "train_env_kwargs": "--env-kwargs",
 }
 #: activations as the zoo's Python text names them, and as a run's config.yaml names them
 ACTIVATIONS = {"nn.Tanh": "tanh", "nn.ReLU": "relu", "nn.ELU": "elu"}

@@ -310,3 +310,40 @@ def test_attitudehold_v2_baseline_roll_term_on_l3b_holds_and_its_opposite_does_n
     assert kept >= 5 and kept_opposite <= 1 and kept_v1 <= 1
     with pytest.raises(ValueError, match=r"roll_fdc = 4 is invalid; valid: an FDC index 0-3"):
         BaselinePolicy.for_env(env, roll_fdc=4)
+
+
+def test_train_env_kwargs_reach_the_training_robots_only(tmp_path):
+    """``train_env_kwargs`` (the ``train.py`` block) give the training robots sensor noise and
+    domain randomization; the evaluation robot flies ``env_kwargs`` alone, the task as judged.
+    A bad value is refused with its name."""
+    from agents.ppo import load_hyperparams
+    from agents.training import make_envs
+
+    path = tmp_path / "hp.yml"
+    path.write_text(
+        "train.py:\n  Aerobat/PitchHold-v1:\n    train_env_kwargs:\n"
+        "      sensor_noise: {attitude: 0.03}\n"
+        "      domain_randomization: {wind_speed: [0.0, 0.5]}\n"
+        "Aerobat/PitchHold-v1: {n_envs: 2, env_kwargs: {episode_seconds: 1.0}}\n"
+    )
+    hp = load_hyperparams("Aerobat/PitchHold-v1", path)
+    venv, eval_env = make_envs("Aerobat/PitchHold-v1", hp, seed=0)
+    try:
+        train_task, eval_task = venv.venv.venv.task, eval_env.venv.venv.task
+        assert train_task.episode_seconds == eval_task.episode_seconds == 1.0
+        assert train_task.sensor_noise.attitude == 0.03
+        assert train_task.domain_randomization.wind_speed == (0.0, 0.5)
+        assert eval_task.sensor_noise is None and eval_task.domain_randomization is None
+    finally:
+        venv.close()
+        eval_env.close()
+    for bad, match in (
+        ("[1, 2]", "train_env_kwargs = .* must be a mapping"),
+        ("{sensor_noise: {attitude: -1.0}}", r"train_env_kwargs, .* are not accepted"),
+    ):
+        path.write_text(
+            f"train.py:\n  Aerobat/PitchHold-v1:\n    train_env_kwargs: {bad}\n"
+            "Aerobat/PitchHold-v1: {n_envs: 2}\n"
+        )
+        with pytest.raises(ConfigError, match=match):
+            make_envs("Aerobat/PitchHold-v1", load_hyperparams("Aerobat/PitchHold-v1", path), 0)

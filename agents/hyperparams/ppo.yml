@@ -36,10 +36,35 @@ defaults: &defaults
 # train.py only, for every task (a mapping under an env id here overrides them for that task):
 #   eval_freq     environment steps between evaluations; eval_episodes per evaluation
 #   torch_threads torch's intra-op threads (the batch's own threads need the cores)
+#   train_env_kwargs  env arguments for the training robots only, on top of env_kwargs (the
+#                 training evaluations and evaluate.py fly env_kwargs alone: the task as judged)
 train.py:
   eval_freq: 50000
   eval_episodes: 8
   torch_threads: 1
+  # The v2 agents train on noisy sensors and randomized robots, at settings the held-out
+  # physics table (agents/evaluation/robustness.py) does not use: sensor noise 1.5x
+  # SensorNoise() (evaluated at 1x), masses nominal (evaluated x U(0.9, 1.1)), FDC bandwidth
+  # x U(0.8, 1) (evaluated x 0.7), mean wind U(0, 0.5) m/s (evaluated at 1 m/s); springs,
+  # dampers and aerodynamic coefficients as DomainRandomization's defaults (docs/agents_v2.md)
+  Aerobat/PitchHold-v2: &robust
+    train_env_kwargs:
+      sensor_noise:
+        attitude: 0.02617993877991494  # 1.5 deg
+        omega: 0.075  # rad/s
+        velocity: 0.075  # m/s
+        crank: 0.02617993877991494  # 1.5 deg
+        fdc: 3.0e-5  # m
+      domain_randomization:
+        mass_scale: [1.0, 1.0]
+        spring_scale: [0.9, 1.1]
+        damper_scale: [0.8, 1.2]
+        aero_scale: [0.9, 1.1]
+        fdc_bandwidth_scale: [0.8, 1.0]
+        wind_speed: [0.0, 0.5]
+  Aerobat/PitchTrack-v2: *robust
+  Aerobat/GustRejection-v2: *robust
+  Aerobat/AttitudeHold-v2: *robust
 
 # PitchHold: the best trial of the Optuna study (trial 5 of pitchhold-200k, docs/agents.md,
 # "Hyperparameter search"), adopted after a 3-seed, 1M-step repeat on the current model beat
@@ -67,11 +92,12 @@ Aerobat/AttitudeHold-v1:
 # v2 (the robot as built, starting in flight). PitchHold-v2: the best trial (5) of its own
 # Optuna study, pitchhold-v2-200k (12 trials of 200k steps; docs/agents.md, "v2"), which is
 # PitchHold-v1's tuned block again. The other v2 tasks start from it (the anchor below) and
-# take their own study's best where that beats it. PitchTrack trains 600k steps a seed,
-# GustRejection and AttitudeHold 500k: what the 2-core machine gave 15 seeds in one session
-# (their learning curves: docs/agents.md).
+# take their own study's best where that beats it. The pitch tasks train 600k steps a seed
+# (their clean-sensor curves flattened near 250k), GustRejection and AttitudeHold 1M (still
+# rising at 500k; docs/agents_v2.md), each on the train.py block's noise and randomization.
 Aerobat/PitchHold-v2: &v2
   <<: *defaults
+  n_timesteps: 600000
   n_steps: 128
   batch_size: 256
   n_epochs: 9
@@ -89,7 +115,7 @@ Aerobat/PitchTrack-v2:
 # 19 epochs, gamma 0.995) still improving at 200k
 Aerobat/GustRejection-v2:
   <<: *v2
-  n_timesteps: 500000
+  n_timesteps: 1000000
   n_epochs: 19
   gamma: 0.995
   gae_lambda: 0.9027306636027326
@@ -102,7 +128,7 @@ Aerobat/GustRejection-v2:
 # 200k): learning rate 5.3e-5, 16 epochs, gamma 0.995
 Aerobat/AttitudeHold-v2:
   <<: *v2
-  n_timesteps: 500000
+  n_timesteps: 1000000
   n_epochs: 16
   gamma: 0.995
   gae_lambda: 0.9189344304966457
