@@ -99,8 +99,7 @@ def make_envs(env_id: str, hp: Mapping[str, Any], seed: int):
         venv = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=hp["n_envs"], **train_kwargs))
     except (TypeError, ValueError) as exc:
         raise ConfigError(
-            f"env_kwargs with train_env_kwargs, {train_kwargs}, are not accepted by {env_id}: "
-            f"{exc}"
+            f"env_kwargs with train_env_kwargs, {train_kwargs}, are not accepted by {env_id}: {exc}"
         ) from None
     try:
         eval_env = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=1, **env_kwargs))

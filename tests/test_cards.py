@@ -37,6 +37,7 @@ def test_a_card_says_what_the_files_and_the_evaluation_hold(tmp_path, evaluation
     assert path == folder / CARD
     assert "# Aerobat/PitchHold-v1: PPO, 3 training seeds (model card)" in text
     assert "physics model `paper_2021`" in text and "git `e830ce191eec`" in text
+    assert "- training robots: the task as registered (no train_env_kwargs)" in text
     # every seed's budget from its meta.json, the shipped one marked, its best evaluation
     assert "| seed2 (shipped) | 2 | 1,001,472 | 852 |" in text and "-644.82 at 800,000" in text
     assert "learning_rate: 0.0005632959559207648" in text
@@ -59,3 +60,20 @@ def test_a_report_of_another_task_is_refused(tmp_path, evaluation, capsys) -> No
     assert main([str(folder), "--report", str(evaluation / "nominal")]) == 2
     assert "does not evaluate Aerobat/PitchTrack-v1" in capsys.readouterr().err
     assert not (folder / CARD).exists()
+
+
+def test_a_card_names_what_the_training_robots_flew(tmp_path, evaluation) -> None:
+    """A run trained with train_env_kwargs says so, and says that the scores are not on them."""
+    import yaml
+
+    folder = tmp_path / "PitchHold-v1"
+    shutil.copytree(SHIPPED, folder)
+    for config in folder.glob("seed*/config.yaml"):
+        data = yaml.safe_load(config.read_text())
+        data["hyperparams"]["train_env_kwargs"] = {"sensor_noise": {"attitude": 0.03}}
+        config.write_text(yaml.safe_dump(data, sort_keys=False))
+    text = write_card(folder, evaluation / "nominal", evaluation).read_text()
+    assert "- training robots: train_env_kwargs `{'sensor_noise': {'attitude': 0.03}}` on top" in (
+        text
+    )
+    assert "the scores below fly env_kwargs alone" in text

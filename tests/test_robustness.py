@@ -177,6 +177,53 @@ def test_a_task_whose_preset_has_the_feature_is_refused(monkeypatch) -> None:
     assert "sensor_noise" in rb.condition_kwargs("sensor_noise", ENV_ID, {}, "the baseline")
 
 
+def test_a_condition_the_training_covered_is_refused_and_others_are_held_out(
+    tmp_path, capsys, tiny_run
+) -> None:
+    """A run's ``train_env_kwargs`` decide what is held out: the same sensor noise, or draws
+    each inside the training's ranges, are refused (naming both); noise of another size and
+    draws outside the training's ranges are held out."""
+    from aerobat_gym.envs.config import SensorNoise
+
+    trained = {
+        "sensor_noise": {"attitude": 0.03},
+        "domain_randomization": {"mass_scale": [1.0, 1.0], "wind_speed": [0.0, 0.5],
+                                 "fdc_bandwidth_scale": [0.8, 1.0]},
+    }  # fmt: skip
+    for name in ("nominal", "mass", "fdc_bandwidth", "sensor_noise", "wind"):
+        rb.check_held_out(name, ENV_ID, {}, trained, "x")  # none of them was trained on
+    for cover, name in (
+        ({"sensor_noise": {}}, "sensor_noise"),  # SensorNoise() itself
+        ({"domain_randomization": {"mass_scale": [0.85, 1.15]}}, "mass"),
+        ({"domain_randomization": {"fdc_bandwidth_scale": [0.6, 1.0]}}, "fdc_bandwidth"),
+        ({"domain_randomization": {"wind_speed": [0.0, 1.0]}}, "wind"),
+    ):
+        with pytest.raises(ConfigError, match=rf"trained on .* covers the '{name}' .*not held"):
+            rb.check_held_out(name, ENV_ID, {}, cover, "runs/x/config.yaml")
+    # a range that only overlaps the condition's is held out
+    rb.check_held_out("mass", ENV_ID, {}, {"domain_randomization": {"mass_scale": [0.95, 1.05]}},
+                      "x")  # fmt: skip
+    assert SensorNoise(attitude=0.03) != SensorNoise()
+    # through evaluate.py: the run's config names what it trained on, and the command refuses
+    run = Path(shutil.copytree(tiny_run, tmp_path / "run"))
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    config["hyperparams"]["train_env_kwargs"] = {"sensor_noise": {}}
+    (run / "config.yaml").write_text(yaml.safe_dump(config))
+    argv = ["--env", ENV_ID, "--baseline", "--runs", str(run), "--episodes", "1", "--out"]
+    code, _, err = run_main([*argv, str(tmp_path / "o"), "--physics", "sensor_noise", *FAST],
+                            capsys)  # fmt: skip
+    assert code == 2 and f"{run}/config.yaml: the policy trained on sensor_noise" in err, err
+    assert not (tmp_path / "o").exists()
+    code, _, err = run_main([*argv, str(tmp_path / "o"), "--physics", "wind", *FAST], capsys)
+    assert code == 0, err
+    data = json.loads((tmp_path / "o" / "robustness.json").read_text())
+    assert data["tasks"][ENV_ID]["ppo_trained_on"] == {"run": {"sensor_noise": {}}}
+    assert (
+        'PPO trained with train_env_kwargs `{"sensor_noise": {}}` (every run).'
+        in (tmp_path / "o" / "robustness.md").read_text()
+    )
+
+
 # the evaluation
 
 

@@ -287,7 +287,8 @@ def _evaluate_conditions(by_condition, seeds, out: Path, common: dict, settings:
             prepared, seeds, out / c, **common, settings={**settings, **physics},
             desc=f"physics {c}",
         )  # fmt: skip
-    report = rb.robustness_report(reports, settings)
+    jobs = [p.job for p in next(iter(by_condition.values()))]
+    report = rb.robustness_report(reports, settings, rb.training_settings(jobs))
     written = rb.write_robustness(out, report)
     print("\n" + rb.markdown_robustness(report), end="")
     print(f"\nwrote {out}/: " + ", ".join([*by_condition, *(p.name for p in written)]))

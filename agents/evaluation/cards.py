@@ -149,6 +149,14 @@ def write_card(
         f"- env id `{task.env_id}` (task version {version}), physics model `{physics}` "
         "(`aerobat_gym.params.MODELS`; docs/envs.md), env_kwargs "
         f"`{hp.get('env_kwargs', {})}`",
+        "- training robots: "
+        + (
+            f"train_env_kwargs `{hp['train_env_kwargs']}` on top (sensor noise and domain "
+            "randomization to train on; the training evaluations and the scores below fly "
+            "env_kwargs alone)"
+            if hp.get("train_env_kwargs")
+            else "the task as registered (no train_env_kwargs)"
+        ),
         "- code: git "
         + ", ".join(sorted({f"`{f['meta'].get('git', '?')[:12]}`" for f in facts.values()}))
         + f"; aerobat_gym {shipped['meta'].get('aerobat_gym')}, stable-baselines3 "

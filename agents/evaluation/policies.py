@@ -154,6 +154,8 @@ class RunPolicy:
         self.config = folder.config(allow_foreign_env)
         hp = self.config["hyperparams"]
         self.env_kwargs = dict(hp.get("env_kwargs") or {})
+        #: what the training robots flew on top of env_kwargs (noise, randomization)
+        self.train_env_kwargs: dict[str, Any] = dict(hp.get("train_env_kwargs") or {})
         env = make_env(self.config["env_id"], self.env_kwargs, f"{self.run_dir}/config.yaml")
         self.observation_space, self.action_space = env.observation_space, env.action_space
         env.close()
@@ -191,6 +193,7 @@ class RunPolicy:
         self.num_timesteps = model_num_timesteps(zoo.model)
         self.config = zoo.config(self.num_timesteps)
         self.env_kwargs = dict(hp.get("env_kwargs") or {})
+        self.train_env_kwargs = {}
         env = make_env(zoo.env_id, self.env_kwargs, f"{zoo.path} (its config.yml)")
         self.observation_space, self.action_space = env.observation_space, env.action_space
         env.close()

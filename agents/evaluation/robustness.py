@@ -182,12 +182,72 @@ def condition_kwargs(
     return {**env_kwargs, **cond}
 
 
+def _changed_ranges(dr: DomainRandomization) -> dict[str, tuple[float, float]]:
+    """The draws of a condition's randomization that differ from the nominal robot."""
+    return {
+        f.name: getattr(dr, f.name)
+        for f in dataclasses.fields(dr)
+        if getattr(dr, f.name) != _FIXED[f.name]
+    }
+
+
+def check_held_out(
+    name: str,
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    train_env_kwargs: Mapping[str, Any],
+    where: str,
+) -> None:
+    """Refuse condition ``name`` for a policy that trained on it: the same sensor noise, or
+    randomized draws each inside the training's ranges (every robot the condition draws
+    was a training robot). A condition that overlaps the training's ranges only in part, or
+    sets noise of another size, is held out.
+
+    Args:
+        train_env_kwargs: what the policy's training robots flew on top of ``env_kwargs``
+            (a run's ``train_env_kwargs``).
+
+    Raises:
+        ConfigError: the condition is not held out for this policy (names both settings).
+    """
+    cond = CONDITIONS[name]
+    if not cond or not train_env_kwargs:
+        return
+    trained = _task_features(env_id, {**env_kwargs, **train_env_kwargs})
+    held = _task_features(env_id, {**env_kwargs, **cond})
+    if trained is None or held is None:
+        return
+    for arg in cond:
+        t, h = trained[arg], held[arg]
+        if t is None:
+            continue
+        if isinstance(h, DomainRandomization):
+            inside = all(
+                t_lo <= lo and hi <= t_hi
+                for field, (lo, hi) in _changed_ranges(h).items()
+                for t_lo, t_hi in [getattr(t, field)]
+            )
+        else:
+            inside = t == h
+        if inside:
+            raise ConfigError(
+                f"{where}: the policy trained on {arg} = {t!r}, which covers the {name!r} "
+                f"physics condition ({h!r}), so the condition is not held out (valid: "
+                f"--physics without {name}, or a run trained without it)"
+            )
+
+
 def apply_condition(job: TaskJob, name: str) -> TaskJob:
     """``job`` with every entry's env_kwargs under condition ``name`` (:func:`condition_kwargs`).
 
     Raises:
-        ConfigError: an entry's task already has a feature the condition sets.
+        ConfigError: an entry's task already has a feature the condition sets, or a policy
+            trained on the condition (:func:`check_held_out`).
     """
+    for e in job.entries:
+        trained = getattr(e.policy, "train_env_kwargs", None)
+        if trained:
+            check_held_out(name, job.env_id, e.env_kwargs, trained, f"{e.run}/config.yaml")
     entries = [
         dataclasses.replace(
             e,
@@ -236,8 +296,36 @@ VERDICT_RULE = (
 )
 
 
+def training_settings(jobs: Iterable[TaskJob]) -> dict[str, dict[str, Any]]:
+    """Per task, each PPO run's ``train_env_kwargs`` as JSON data (dataclasses as their
+    fields), by run folder name: what the table's robots are held out from."""
+    out: dict[str, dict[str, Any]] = {}
+    for job in jobs:
+        for e in job.entries:
+            if e.run is not None:
+                kw = dict(getattr(e.policy, "train_env_kwargs", None) or {})
+                out.setdefault(job.env_id, {})[Path(e.run).name] = json.loads(json.dumps(kw))
+    return out
+
+
+def _training_line(trained: Mapping[str, Any]) -> str | None:
+    """One line naming what the PPO runs trained on (None without a record)."""
+    if not trained:
+        return None
+    kinds = {json.dumps(v, sort_keys=True) for v in trained.values()}
+    if kinds == {"{}"}:
+        return "PPO trained on the task as registered (no train_env_kwargs)."
+    if len(kinds) == 1:
+        return f"PPO trained with train_env_kwargs `{next(iter(kinds))}` (every run)."
+    return "PPO's runs trained with train_env_kwargs: " + "; ".join(
+        f"{run} `{json.dumps(v, sort_keys=True)}`" for run, v in trained.items()
+    )
+
+
 def robustness_report(
-    reports: Mapping[str, Mapping[str, Any]], settings: Mapping[str, Any] | None = None
+    reports: Mapping[str, Mapping[str, Any]],
+    settings: Mapping[str, Any] | None = None,
+    training: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """``robustness.json``: per task and condition the baseline's and PPO's target RMSE (IQM)
     and survival (mean), each with its 95 % interval, PPO's change against the baseline, and
@@ -246,6 +334,7 @@ def robustness_report(
     Args:
         reports: per condition name, that condition's evaluation report (``report.json``).
         settings: the command and versions, stored as given.
+        training: per task, what each PPO run trained on (:func:`training_settings`).
     """
     first = next(iter(reports.values()))
     tasks: dict[str, dict[str, Any]] = {}
@@ -283,6 +372,7 @@ def robustness_report(
             "ppo_row": ppo_name,
             "conditions": per,
             "verdict": _task_verdict(env_id, base_name, per, shortfalls),
+            "ppo_trained_on": dict((training or {}).get(env_id) or {}),
         }
     return {
         "format": FORMAT,
@@ -399,6 +489,9 @@ def markdown_robustness(results: Mapping[str, Any] | str | Path) -> str:
             if len(cols) == 2:
                 cells.append(_change(entry["change"]))
             lines.append("| " + " | ".join(cells) + " |")
+        trained_line = _training_line(task.get("ppo_trained_on") or {})
+        if trained_line is not None:
+            lines += ["", trained_line]
         v = task["verdict"]
         if v is not None:
             lines += ["", v["line"]]
