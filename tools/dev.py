@@ -159,7 +159,9 @@ def run_tests(include_slow: bool, extra: list[str]) -> int:
         step("compiling the numba kernels once (a fresh clone: a few minutes; then cached)")
         call([PYTHON, "benchmarks/compile_time.py", "--warm"])
         step(f"running {scope} {where}")
-        code = call([PYTHON, "-m", "pytest", *selection, *extra], check=False)
+        # the 25 slowest tests close the log: where CI's time budget goes
+        durations = ["--durations=25"] if on_ci else []
+        code = call([PYTHON, "-m", "pytest", *selection, *durations, *extra], check=False)
         if code == PYTEST_NO_TESTS:
             step("error: pytest collected no tests; treating that as a failure")
             return 1
