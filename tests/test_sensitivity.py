@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -10,8 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aerobat_gym.params import FDC_NAMES, AerobatParams
-from aerobat_gym.studies.sensitivity import EXIT_REFUSED, OUTPUT_FILES, run_sensitivity
+from aerobat_gym.params import FDC_NAMES, MODELS, AerobatParams
+from aerobat_gym.studies.sensitivity import (
+    DEFAULT_MODEL,
+    EXIT_REFUSED,
+    OUTPUT_FILES,
+    build_parser,
+    main,
+    run_sensitivity,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -71,6 +79,62 @@ def test_pitch_moment_sign_is_nose_up_positive(result) -> None:
     assert lv.mean_pitch_moment_up == -lv.mean_moment_body[1]
 
 
+def _levels(res):
+    return [res.nominal, *(lv for s in res.sweeps.values() for lv in s)]
+
+
+def test_rigid_plates_lever_arm_is_the_balance() -> None:
+    # the rigid plates' hover force is normal to the chord and acts at the wing line, so about
+    # the system CoM the moment is the lift times the model's balance at every setting
+    p = AerobatParams.paper_2021()
+    res = run_sensitivity(p, num_levels=2, num_points=36)
+    assert res.model == "paper_2021"
+    assert res.nominal.hover_trim_pitch == pytest.approx(0.0, abs=1e-12)
+    for lv in _levels(res):
+        assert lv.moment_per_lift == pytest.approx(-p.balance, rel=1e-9)
+        assert lv.hover_lift == pytest.approx(lv.mean_lift, rel=1e-12)
+
+
+def test_default_study_flies_the_as_built_loads(result) -> None:
+    # the default robot's feathered plates push mostly along body x (hover trim pitch far from
+    # level) and give the FDCs a lever arm of their own: the moment per unit lift moves by the
+    # issue's 5 mm at least across the sweeps, where the rigid plates hold it at the balance
+    assert result.model == "as_built" == DEFAULT_MODEL
+    assert math.degrees(result.nominal.hover_trim_pitch) > 45.0
+    arms = np.array([lv.moment_per_lift for lv in _levels(result)])
+    assert np.all(np.isfinite(arms))
+    assert np.ptp(arms) > 5e-3
+    for lv in _levels(result):
+        assert lv.hover_trim_pitch == result.nominal.hover_trim_pitch
+
+
+def test_cli_model_option_picks_the_model(tmp_path: Path) -> None:
+    assert build_parser().parse_args([]).model == DEFAULT_MODEL
+    assert MODELS[DEFAULT_MODEL]() == AerobatParams()
+    out = tmp_path / "paper"
+    args = ["--model", "paper_2021", "--out", str(out), "--levels", "2", "--points", "12"]
+    assert main(args) == 0
+    data = json.loads((out / "sensitivity.json").read_text())
+    assert data["model"] == "paper_2021"
+    assert data["mass_balance_mm"] == pytest.approx(-22.0)
+    assert data["feathering"] is False and data["inflow"] is False
+    direct = run_sensitivity(AerobatParams.paper_2021(), num_levels=2, num_points=12)
+    assert data["nominal"]["mean_lift_mN"] == pytest.approx(direct.nominal.mean_lift * 1e3)
+    assert "Model paper_2021" in (out / "sensitivity.md").read_text()
+
+
+def test_cli_refuses_an_unknown_model(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "nope"
+    with pytest.raises(SystemExit) as exc:
+        main(["--model", "paper_2022", "--out", str(out)])
+    assert exc.value.code == EXIT_REFUSED
+    err = capsys.readouterr().err
+    assert "paper_2022" in err
+    for name in MODELS:
+        assert name in err
+    assert not out.exists()
+
+
 def run_module(module: str, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", module, *args],
@@ -82,8 +146,9 @@ def run_module(module: str, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_cli_writes_outputs_and_refuses_to_overwrite(tmp_path: Path) -> None:
+    # the folder handling is the model's business nowhere: the rigid v1 plates make it cheap
     out = tmp_path / "study"
-    args = ("--out", str(out), "--levels", "3", "--points", "90")
+    args = ("--model", "paper_2021", "--out", str(out), "--levels", "3", "--points", "90")
     first = run_module("aerobat_gym.studies.sensitivity", *args)
     assert first.returncode == 0, first.stderr
     for name in OUTPUT_FILES:

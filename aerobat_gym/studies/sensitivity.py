@@ -7,11 +7,16 @@ other three at nominal. At every setting the KS is solved over one crank cycle a
 * the elbow and wingtip paths in the KS plane (p1, p2) = (body y, body z) of the left wing;
 * the humerus (theta5) and radius (theta6) amplitudes, (max - min) / 2 over the cycle;
 * the cycle-mean lift (world z force) and pitch moment at 10 Hz flapping, with the body held
-  still in still air and the massed wings exactly on the KS (both wings at the KS humerus and
-  radius angles and rates), the moment about the instantaneous system CoM with gravity
-  included (:func:`aerobat_gym.physics.loads.held_body_loads`). The crank is sampled
-  uniformly, which at constant crank speed is uniform in time, so the sample mean is the cycle
-  mean.
+  still and level in still air and the massed wings exactly on the KS (both wings at the KS
+  humerus and radius angles and rates), the moment about the instantaneous system CoM with
+  gravity included (:func:`aerobat_gym.physics.loads.held_body_loads`, with the model's
+  balance, its plates' periodic feathering response and its inflow when the model has them).
+  The crank is sampled uniformly, which at constant crank speed is uniform in time, so the
+  sample mean is the cycle mean;
+* the lift at the hover trim pitch, the pitch at which the nominal setting's cycle-mean force is
+  vertical (the feathered plates of the robot as built push mostly along body x, so a level
+  body's world-z force is not its hover lift; a still body's body-frame loads do not depend on
+  its pitch), and the moment per unit of that lift, the lever arm the FDCs can move.
 
 Sign of the pitch moment: pitch is positive nose up [docs/model.md §1], and a positive body-y moment
 turns the nose (body x) towards -z, i.e. nose *down*. The study reports the nose-up pitch
@@ -22,8 +27,11 @@ The sensitivity d/dl of each quantity is a central difference at nominal with a 
 
 Command line::
 
-    python -m aerobat_gym.studies.sensitivity [--out DIR] [--levels N] [--points M] [--force]
+    python -m aerobat_gym.studies.sensitivity [--model NAME] [--out DIR] [--levels N]
+        [--points M] [--load-points K] [--force]
 
+runs on the named model (a key of :data:`aerobat_gym.params.MODELS`, default
+:data:`DEFAULT_MODEL`, the default parameters; the output and ``sensitivity.json`` name it),
 writes two PNG figures, ``sensitivity.md`` and ``sensitivity.json`` into DIR (default
 ``results/sensitivity-YYYYmmdd-HHMMSS``) and prints the table. It refuses (exit code 2) to
 overwrite an earlier study in DIR unless ``--force`` is given.
@@ -32,6 +40,7 @@ overwrite an earlier study in DIR unless ``--force`` is given.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -42,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from aerobat_gym.params import FDC_NAMES, AerobatParams
+from aerobat_gym.params import FDC_NAMES, MODELS, AerobatParams, model_params
 from aerobat_gym.physics.linkage import JOINT_NAMES, solve_cycle, solve_linkage
 from aerobat_gym.physics.loads import held_body_loads, wing_cycle
 from aerobat_gym.studies import _io
@@ -62,6 +71,11 @@ SLOPE_STEP = 0.01
 #: Exit code of the command line when it refuses to overwrite a study.
 EXIT_REFUSED = 2
 
+#: The model of the command line without ``--model``: the one :class:`AerobatParams` defaults to.
+DEFAULT_MODEL = "as_built"
+#: :attr:`SensitivityResult.model` of parameters that are none of the named models.
+CUSTOM_MODEL = "custom"
+
 _I_ELBOW = JOINT_NAMES.index("elbow")
 _I_WINGTIP = JOINT_NAMES.index("wingtip")
 _I_SHOULDER = JOINT_NAMES.index("shoulder")
@@ -73,6 +87,8 @@ METRICS: tuple[tuple[str, str, str, float], ...] = (
     ("radius_amplitude_deg", "radius amplitude", "deg", 1.0),
     ("mean_lift", "mean lift", "mN", 1e3),
     ("mean_pitch_moment_up", "pitch moment (nose up +)", "mN·m", 1e3),
+    ("hover_lift", "lift at hover trim pitch", "mN", 1e3),
+    ("moment_per_lift", "moment / lift", "mm", 1e3),
 )
 
 
@@ -92,6 +108,9 @@ class LevelResult:
         mean_force_world: (3,) cycle-mean aerodynamic force, world coordinates, N.
         mean_moment_body: (3,) cycle-mean moment about the system CoM, body coordinates,
             N m (positive y is nose down).
+        hover_trim_pitch: the pitch (nose up, rad) at which the nominal setting's cycle-mean
+            force is vertical, the same for every setting of one study (0 for plates whose
+            level force is vertical).
     """
 
     fdc: str | None
@@ -103,11 +122,26 @@ class LevelResult:
     radius_amplitude_deg: float
     mean_force_world: np.ndarray
     mean_moment_body: np.ndarray
+    hover_trim_pitch: float = 0.0
 
     @property
     def mean_lift(self) -> float:
-        """Cycle-mean lift (world z force), N."""
+        """Cycle-mean lift (world z force) of the level body, N."""
         return float(self.mean_force_world[2])
+
+    @property
+    def hover_lift(self) -> float:
+        """Cycle-mean world-vertical force with the body held at :attr:`hover_trim_pitch`, N:
+        the level body's force rotated by that pitch (x forward, z up, nose up positive)."""
+        fx, fz = float(self.mean_force_world[0]), float(self.mean_force_world[2])
+        th = self.hover_trim_pitch
+        return fx * math.sin(th) + fz * math.cos(th)
+
+    @property
+    def moment_per_lift(self) -> float:
+        """Nose-up pitch moment over :attr:`hover_lift`, m (NaN where that lift is zero)."""
+        lift = self.hover_lift
+        return self.mean_pitch_moment_up / lift if lift != 0.0 else math.nan
 
     @property
     def mean_pitch_moment_up(self) -> float:
@@ -128,10 +162,13 @@ class SensitivityResult:
         nominal: the all-nominal setting.
         sweeps: per FDC name, its ``num_levels`` settings from fdc_min to fdc_max.
         slopes: per FDC name and :data:`METRICS` key, d(quantity)/dl at nominal in display
-            units per mm (deg/mm, mN/mm, mN·m/mm).
+            units per mm (deg/mm, mN/mm, mN·m/mm, mm/mm).
         params: the parameters used.
-        num_points: crank samples per cycle.
+        num_points: crank samples per cycle of the paths and amplitudes.
         crank_rate: crank speed, rad/s.
+        load_points: crank samples per cycle of the loads.
+        model: the key of :data:`aerobat_gym.params.MODELS` whose parameters ``params`` are,
+            or :data:`CUSTOM_MODEL`.
     """
 
     nominal: LevelResult
@@ -140,6 +177,8 @@ class SensitivityResult:
     params: AerobatParams
     num_points: int
     crank_rate: float
+    load_points: int
+    model: str
 
     def table_markdown(self) -> str:
         """The results table (nominal once, each FDC at min and max) as Markdown."""
@@ -190,18 +229,26 @@ class SensitivityResult:
                 "radius_amplitude_deg": lv.radius_amplitude_deg,
                 "mean_lift_mN": lv.mean_lift * 1e3,
                 "mean_pitch_moment_nose_up_mNm": lv.mean_pitch_moment_up * 1e3,
+                "hover_lift_mN": lv.hover_lift * 1e3,
+                "moment_per_lift_mm": lv.moment_per_lift * 1e3,
                 "mean_force_world_mN": [v * 1e3 for v in lv.mean_force_world],
                 "mean_moment_body_mNm": [v * 1e3 for v in lv.mean_moment_body],
             }
 
         p = self.params
         return {
+            "model": self.model,
+            "mass_balance_mm": p.balance * 1e3,
+            "feathering": p.feathering.enabled,
+            "inflow": p.inflow.enabled,
+            "hover_trim_pitch_deg": math.degrees(self.nominal.hover_trim_pitch),
             "fdc_names": list(FDC_NAMES),
             "fdc_nominal_mm": [v * 1e3 for v in p.linkage.fdc_nominal],
             "fdc_min_mm": [v * 1e3 for v in p.fdc_min],
             "fdc_max_mm": [v * 1e3 for v in p.fdc_max],
             "flap_frequency_hz": self.crank_rate / (2.0 * math.pi),
             "num_points": self.num_points,
+            "load_points": self.load_points,
             "num_levels": len(self.sweeps[FDC_NAMES[0]]),
             "slope_step_fraction": SLOPE_STEP,
             "sign_convention": "pitch moment (nose up +) = -M_y (body); positive M_y is nose down",
@@ -215,6 +262,12 @@ def _md_row(cells: list[str]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def model_name(params: AerobatParams) -> str:
+    """The key of :data:`aerobat_gym.params.MODELS` whose parameters equal ``params``, else
+    :data:`CUSTOM_MODEL`."""
+    return next((n for n, make in MODELS.items() if make() == params), CUSTOM_MODEL)
+
+
 def evaluate_setting(
     fdc_lengths,
     params: AerobatParams | None = None,
@@ -222,6 +275,8 @@ def evaluate_setting(
     *,
     fdc: str | None = None,
     position: float = math.nan,
+    load_points: int | None = None,
+    hover_trim_pitch: float = 0.0,
 ) -> LevelResult:
     """Solve one FDC setting over a crank cycle and average the aerodynamic load.
 
@@ -229,16 +284,20 @@ def evaluate_setting(
         fdc_lengths: (4,) L3b, L3c, L5a, L5b, m.
         params: model parameters (default :class:`AerobatParams`); the crank speed is
             ``params.crank.omega_ref`` (10 Hz by default).
-        num_points: crank samples per cycle.
+        num_points: crank samples per cycle of the paths and amplitudes.
         fdc, position: labels stored in the result (see :class:`LevelResult`).
+        load_points: crank samples per cycle of the loads (default ``num_points``).
+        hover_trim_pitch: stored in the result (see :class:`LevelResult`), rad.
 
     Raises:
         LinkageError: the linkage does not close somewhere on the cycle.
+        InflowConvergenceError: the held body's inflow finds no fixed point at this setting.
     """
     p = params or AerobatParams()
     lens = np.asarray(fdc_lengths, dtype=float)
     cycle = solve_cycle(lens, p, num_points)
-    loads = held_body_loads(wing_cycle(lens, p, num_points), params=p)
+    n_loads = num_points if load_points is None else load_points
+    loads = held_body_loads(wing_cycle(lens, p, n_loads), params=p)
     return LevelResult(
         fdc=fdc,
         position=float(position),
@@ -249,6 +308,7 @@ def evaluate_setting(
         radius_amplitude_deg=math.degrees(0.5 * float(np.ptp(cycle.radius))),
         mean_force_world=loads.mean_force_world,
         mean_moment_body=loads.mean_moment_com_body,
+        hover_trim_pitch=float(hover_trim_pitch),
     )
 
 
@@ -257,14 +317,17 @@ def run_sensitivity(
     num_levels: int = 5,
     num_points: int = 360,
     *,
+    load_points: int | None = None,
     progress: bool = False,
 ) -> SensitivityResult:
     """Move each FDC alone across its verified range and record paths, amplitudes and loads.
 
     Args:
-        params: model parameters (default :class:`AerobatParams`).
+        params: model parameters (default :class:`AerobatParams`, the robot as built); the
+            loads use its balance, feathering and inflow.
         num_levels: settings per FDC, evenly spaced from fdc_min to fdc_max (>= 2).
-        num_points: crank samples per cycle (>= 4).
+        num_points: crank samples per cycle of the paths and amplitudes (>= 4).
+        load_points: crank samples per cycle of the loads (>= 4; default ``num_points``).
         progress: show a tqdm progress bar over the settings (on stderr).
 
     Returns:
@@ -275,6 +338,9 @@ def run_sensitivity(
         raise ValueError(f"num_levels must be an integer >= 2 (min and max), got {num_levels!r}")
     if not (isinstance(num_points, int) and num_points >= 4):
         raise ValueError(f"num_points must be an integer >= 4, got {num_points!r}")
+    n_loads = num_points if load_points is None else load_points
+    if not (isinstance(n_loads, int) and n_loads >= 4):
+        raise ValueError(f"load_points must be an integer >= 4, got {load_points!r}")
     nominal_lengths = np.array(p.linkage.fdc_nominal)
     lo, hi = np.array(p.fdc_min), np.array(p.fdc_max)
     positions = np.linspace(0.0, 1.0, num_levels)
@@ -297,10 +363,16 @@ def run_sensitivity(
         from tqdm import tqdm
 
         iterator = tqdm(jobs, desc="FDC settings", unit="setting")
-    results = []
+    results: list[LevelResult] = []
+    trim = 0.0
     for i, s, lens in iterator:
         fdc = None if i is None else FDC_NAMES[i]
-        results.append(evaluate_setting(lens, p, num_points, fdc=fdc, position=s))
+        lv = evaluate_setting(lens, p, num_points, fdc=fdc, position=s, load_points=n_loads,
+                              hover_trim_pitch=trim)  # fmt: skip
+        if not results:  # the nominal setting comes first and fixes the hover trim pitch
+            trim = math.atan2(float(lv.mean_force_world[0]), float(lv.mean_force_world[2]))
+            lv = dataclasses.replace(lv, hover_trim_pitch=trim)
+        results.append(lv)
 
     nominal = results[0]
     n4 = len(FDC_NAMES)
@@ -321,6 +393,8 @@ def run_sensitivity(
         params=p,
         num_points=num_points,
         crank_rate=p.crank.omega_ref,
+        load_points=n_loads,
+        model=model_name(p),
     )
 
 
@@ -406,7 +480,7 @@ def plot_metrics(result: SensitivityResult, path: str | Path) -> Path:
     """2x2 line charts of amplitudes and cycle-mean loads against normalized FDC position."""
     plt = _pyplot()
     p = result.params
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True, sharex=True)
+    fig, axes = plt.subplots(3, 2, figsize=(11, 11.5), constrained_layout=True, sharex=True)
     colours = plt.get_cmap("tab10")
     nom = result.nominal
     nominal_pos = [
@@ -415,7 +489,7 @@ def plot_metrics(result: SensitivityResult, path: str | Path) -> Path:
     ]
     for ax, (key, name, unit, _) in zip(axes.flat, METRICS, strict=True):
         ax.axhline(nom.value(key), color="k", lw=0.8, ls=":", label="nominal")
-        if key == "mean_lift":
+        if key in ("mean_lift", "hover_lift"):
             weight = p.mass.total_mass * p.world.gravity * 1e3
             ax.axhline(weight, color="tab:red", lw=1.0, ls="--", label=f"weight {weight:.0f} mN")
         if key == "mean_pitch_moment_up":
@@ -433,13 +507,13 @@ def plot_metrics(result: SensitivityResult, path: str | Path) -> Path:
         ax.set_title(f"{name} ({unit})")
         ax.set_ylabel(unit)
         ax.grid(True, lw=0.4, alpha=0.5)
-    for ax in axes[1]:
+    for ax in axes[-1]:
         ax.set_xlabel("normalized FDC position (0 = min, 1 = max)")
     axes[0, 0].legend(fontsize=9, loc="best")
     axes[1, 0].legend(fontsize=9, loc="best")
     fig.suptitle(
-        f"One FDC moved at a time, {result.crank_rate / (2 * math.pi):.0f} Hz flapping, body "
-        "held still (stars: nominal length)",
+        f"{result.model}: one FDC moved at a time, {result.crank_rate / (2 * math.pi):.0f} Hz "
+        "flapping, body held still (stars: nominal length)",
         fontsize=12,
     )
     out = Path(path)
@@ -472,10 +546,13 @@ def write_outputs(
     md = [
         "# FDC sensitivity study",
         "",
+        f"Model {result.model}{_model_summary(result.params)}. "
         f"{result.crank_rate / (2 * math.pi):.0f} Hz flapping, body held still in still air, "
-        f"{result.num_points} crank samples per cycle, "
+        f"{result.num_points} crank samples per cycle ({result.load_points} for the loads), "
         f"{len(result.sweeps[FDC_NAMES[0]])} settings per FDC. "
-        "Pitch moment (nose up +) = -M_y (body); Δ = change from nominal.",
+        "Pitch moment (nose up +) = -M_y (body); hover trim pitch "
+        f"{math.degrees(result.nominal.hover_trim_pitch):.1f}° (the nominal setting's force "
+        "vertical); Δ = change from nominal.",
         "",
         result.table_markdown(),
         "",
@@ -493,12 +570,26 @@ def write_outputs(
     return paths
 
 
+def _model_summary(p: AerobatParams) -> str:
+    """`` (balance B mm, feathering on, inflow off)``: what of the model the loads use."""
+    on = {True: "on", False: "off"}
+    return (
+        f" (balance {p.balance * 1e3:+.0f} mm, feathering {on[p.feathering.enabled]}, "
+        f"inflow {on[p.inflow.enabled]})"
+    )
+
+
 def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog or "python -m aerobat_gym.studies.sensitivity",
         description="FDC sensitivity study (the paper's Fig. 2D): KS paths, amplitudes and "
         "cycle-mean lift and pitch moment with each FDC moved across its range.",
     )
+    parser.add_argument(
+        "--model", choices=tuple(MODELS), default=DEFAULT_MODEL,
+        help=f"the robot (default {DEFAULT_MODEL}, the default parameters; paper_2021 is the "
+        "v1 tasks' robot)",
+    )  # fmt: skip
     parser.add_argument(
         "--out", type=Path, default=None,
         help="output folder (default results/sensitivity-YYYYmmdd-HHMMSS)",
@@ -507,6 +598,10 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument(
         "--points", type=int, default=360, help="crank samples per cycle (default 360)"
     )
+    parser.add_argument(
+        "--load-points", type=int, default=None,
+        help="crank samples per cycle of the loads (default: --points)",
+    )  # fmt: skip
     parser.add_argument(
         "--force", action="store_true", help="overwrite an earlier study in the output folder"
     )
@@ -531,8 +626,15 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     if args.points < 4:
         print(f"error: --points must be >= 4, got {args.points}", file=sys.stderr)
         return EXIT_REFUSED
+    if args.load_points is not None and args.load_points < 4:
+        print(f"error: --load-points must be >= 4, got {args.load_points}", file=sys.stderr)
+        return EXIT_REFUSED
+    params = model_params(args.model)
+    print(f"model {args.model}{_model_summary(params)}")
     t0 = time.perf_counter()
-    result = run_sensitivity(num_levels=args.levels, num_points=args.points, progress=True)
+    result = run_sensitivity(
+        params, args.levels, args.points, load_points=args.load_points, progress=True
+    )
     wall = time.perf_counter() - t0
     command = " ".join([Path(sys.argv[0]).name, *(sys.argv[1:] if argv is None else argv)])
     paths = write_outputs(result, out_dir, command=command, wall_time_s=wall)
