@@ -29,10 +29,14 @@ def _params(overrides=None) -> AerobatParams:
     return AerobatParams().replace(overrides or {})
 
 
-def _momentum_drift(dt: float, duration: float = 1.0, samples: int = 20) -> tuple[float, float]:
+def _momentum_drift(
+    dt: float, duration: float = 1.0, samples: int = 20, base: AerobatParams | None = None
+) -> tuple[float, float]:
     """Max relative drift of linear and angular momentum (gravity and air off) while the wings
-    flap at 10 Hz, with an FDC step halfway so the L3c-driven elbow motion acts too."""
-    sim = Simulator(_params({**FREE, **NO_RATE_LIMIT, "sim.dt": dt}))
+    flap at 10 Hz, with an FDC step halfway so the L3c-driven elbow motion acts too, of
+    ``base`` (default the default robot)."""
+    over = {**FREE, **NO_RATE_LIMIT, "sim.dt": dt}
+    sim = Simulator((base or AerobatParams()).replace(over))
     sim.reset(velocity_world=(0.3, 0.1, -0.2), omega_body=(1.0, -2.0, 0.5), crank_angle=0.3)
     P0, L0 = sim.linear_momentum()[0], sim.angular_momentum()[0]
     late = sim.fdc_min + np.array([0.7, 0.3, 0.6, 0.4]) * (sim.fdc_max - sim.fdc_min)
