@@ -105,11 +105,30 @@ def env_loop(env) -> Callable[[], int]:
     return step
 
 
+#: the physics bench's model: "default" (``AerobatParams()``) or a preset's name; set by
+#: ``--physics-model``
+PHYSICS_MODEL = "default"
+
+
+def physics_params(params_cls, model: str):
+    """The bench's parameters: ``params_cls()`` for "default", else the preset ``model``. A
+    tree older than the presets (benchmarks/compare.py runs this script against old trees)
+    has only the paper's model, which its default is, so "paper_2021" falls back to it."""
+    if model == "default":
+        return params_cls()
+    preset = getattr(params_cls, model, None)
+    if preset is None:
+        if model == "paper_2021" and not hasattr(params_cls, "as_built"):
+            return params_cls()
+        raise SystemExit(f"error: --physics-model {model!r}: this tree has no such preset")
+    return preset()
+
+
 def bench_physics(seconds: float, repeats: int) -> dict[str, float]:
     from aerobat_gym.params import AerobatParams
     from aerobat_gym.physics import Simulator
 
-    p = AerobatParams()
+    p = physics_params(AerobatParams, PHYSICS_MODEL)
     sim = Simulator(p, num_robots=1, parallel=False)
     sim.reset(seed=0)
     ref = np.array(sim.fdc_nominal)
@@ -351,8 +370,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--env-id", default=ENV_ID, help=f"env of single, vector, sb3, reset, ppo ({ENV_ID})"
     )
+    ap.add_argument(
+        "--physics-model",
+        default="default",
+        help="model of the physics bench: default (AerobatParams()) or a preset, e.g. "
+        "paper_2021 (what the v1 env flies; on trees older than the presets, their default)",
+    )
     args = ap.parse_args(argv)
     globals()["ENV_ID"] = args.env_id  # the benches read the module's ENV_ID
+    globals()["PHYSICS_MODEL"] = args.physics_model
     fig: dict[str, float] = {}
     for name in args.only:
         fig.update(BENCHES[name](args.seconds, args.repeats))

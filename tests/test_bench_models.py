@@ -1,0 +1,37 @@
+"""benchmarks/bench.py's physics model: the default, a preset, and the fallback that lets
+benchmarks/compare.py time trees older than the presets on the same (paper) model."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from aerobat_gym.params import AerobatParams
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "bench.py"
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("bench_under_test", BENCH)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_physics_bench_flies_the_model_it_is_asked_for() -> None:
+    bench = _bench()
+    assert bench.physics_params(AerobatParams, "default") == AerobatParams()
+    assert bench.physics_params(AerobatParams, "paper_2021") == AerobatParams.paper_2021()
+    assert bench.physics_params(AerobatParams, "paper_2021") != AerobatParams()
+    with pytest.raises(SystemExit, match="--physics-model 'nope'"):
+        bench.physics_params(AerobatParams, "nope")
+
+    class OldTree:  # a tree before the presets: its default is the paper's model
+        pass
+
+    assert isinstance(bench.physics_params(OldTree, "paper_2021"), OldTree)
+    with pytest.raises(SystemExit, match="no such preset"):
+        bench.physics_params(OldTree, "as_built")
