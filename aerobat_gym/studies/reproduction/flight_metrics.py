@@ -1,11 +1,17 @@
 """Summary of one recorded flight: the hold of the reference, the transient, the limit-cycle
 check, the within-wingbeat swing and the flight's speeds, judged on the wingbeat mean of the
-unfolded pitch (see the package docstring)."""
+unfolded pitch (see the package docstring).
+
+The flight's means over the last :data:`HOLD_WINDOW_S` (:func:`window_means`) are taken over
+whole wingbeats of the recorded samples, each crank phase once. They need the recording's fine
+sampling: a mean of samples taken once per 20 ms control tick (5 per 100 ms wingbeat, always
+at the same crank phases) folds the 5th wingbeat harmonic of the vertical velocity into the
+mean (docs/as_built_flight.md, "Which figures are which")."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,9 +64,16 @@ class FlightMetrics:
             reference at an end of the box (NaN: references not recorded).
         forward_speed_body: mean body-frame velocity along body x over the last
             HOLD_WINDOW_S, m/s (< 0: tail first; NaN: not recorded).
-        flow_angle_deg: angle between the mean air the wings meet over the last HOLD_WINDOW_S
-            (wind minus velocity plus the induced velocity, body frame) and the chord line
-            (body x), deg: near 0 for flight along the body axis (NaN: not recorded).
+        flow_angle_deg: :func:`flow_angle_deg` of ``window_air_wings_body``, deg: near 0 for
+            flight along the body axis (NaN: not recorded).
+        window_pitch_deg: mean unfolded pitch over the last HOLD_WINDOW_S (whole wingbeats,
+            :func:`window_means`), deg.
+        window_velocity: (3,) mean body velocity over the last HOLD_WINDOW_S, world, m/s.
+        window_velocity_body: (3,) the same in body coordinates (x forward, z up when level),
+            m/s (NaN: not recorded).
+        window_air_wings_body: (3,) mean air the wings meet over the last HOLD_WINDOW_S (wind
+            minus velocity plus the induced velocity), body coordinates, m/s (NaN: not
+            recorded).
     """
 
     transient_s: float | None
@@ -79,6 +92,10 @@ class FlightMetrics:
     fdc_on_box_fraction: float = math.nan
     forward_speed_body: float = math.nan
     flow_angle_deg: float = math.nan
+    window_pitch_deg: float = math.nan
+    window_velocity: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))
+    window_velocity_body: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))
+    window_air_wings_body: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))
 
     @property
     def flipped_early(self) -> bool:
@@ -92,8 +109,14 @@ class FlightMetrics:
 
     @property
     def sink_rate(self) -> float:
-        """Wingbeat-mean descent speed at the end, m/s (positive down)."""
+        """Descent speed over the last wingbeat, m/s (positive down); over the last
+        HOLD_WINDOW_S: :attr:`window_sink_rate`."""
         return -float(self.final_velocity[2])
+
+    @property
+    def window_sink_rate(self) -> float:
+        """Mean descent speed over the last HOLD_WINDOW_S, m/s (positive down)."""
+        return -float(self.window_velocity[2])
 
     @property
     def forward_speed(self) -> float:
@@ -123,11 +146,64 @@ class FlightMetrics:
             "fdc_on_box_fraction": _finite_or_none(self.fdc_on_box_fraction),
             "forward_speed_body_m_s": _finite_or_none(self.forward_speed_body),
             "flow_angle_deg": _finite_or_none(self.flow_angle_deg),
+            "window_pitch_deg": _finite_or_none(self.window_pitch_deg),
+            "window_velocity_world_m_s": _vector_or_none(self.window_velocity),
+            "window_sink_rate_m_s": _finite_or_none(self.window_sink_rate),
+            "window_velocity_body_m_s": _vector_or_none(self.window_velocity_body),
+            "window_air_wings_body_m_s": _vector_or_none(self.window_air_wings_body),
         }
 
 
 def _finite_or_none(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
+
+
+def _vector_or_none(v: np.ndarray) -> list[float] | None:
+    return [float(x) for x in v] if np.all(np.isfinite(v)) else None
+
+
+def flow_angle_deg(air_body) -> float:
+    """Angle between an air velocity and the chord line (body x), deg in [0, 90], whichever way
+    along the chord the air comes: atan2(|(a_y, a_z)|, |a_x|).
+
+    Args:
+        air_body: (3,) air velocity the wings meet, body coordinates, m/s.
+    """
+    a = np.asarray(air_body, dtype=float)
+    return math.degrees(math.atan2(math.hypot(a[1], a[2]), abs(a[0])))
+
+
+def window_samples(flight: Flight, params: AerobatParams) -> int:
+    """How many of the flight's last samples the window means take: the whole wingbeats
+    nearest HOLD_WINDOW_S (20 beats, 400 samples at 10 Hz and 5 ms), at most the flight's
+    whole beats (one beat if it is shorter)."""
+    spb = samples_per_beat(params)
+    period = spb * float(flight.t[1] - flight.t[0])
+    beats = min(round(HOLD_WINDOW_S / period), (flight.t.size - 1) // spb)
+    return max(1, beats) * spb
+
+
+def window_means(flight: Flight, params: AerobatParams | None = None, i: int = 0) -> dict:
+    """Means of robot i's flight over the last HOLD_WINDOW_S, whole wingbeats, each crank phase
+    once (:func:`window_samples`). At the recording's SAMPLE_DT (20 samples per beat) the
+    sample mean is the time mean: on the as-built hold it agrees with the mean of every 2.5 ms
+    physics step to 0.001 deg of flow angle and 0.0001 m/s of sink. 5 samples per beat do not
+    (the module docstring).
+
+    Returns:
+        ``pitch_deg`` (unfolded pitch, deg), ``velocity`` (3,) world m/s, ``velocity_body``
+        (3,) m/s and ``air_wings_body`` (3,) m/s (NaN where not recorded).
+    """
+    p = params or AerobatParams()
+    n = window_samples(flight, p)
+    nan3 = np.full(3, math.nan)
+    vb, air = flight.v_body, flight.air_wings_body
+    return {
+        "pitch_deg": math.degrees(float(np.mean(flight.pitch[-n:, i]))),
+        "velocity": np.mean(flight.v_world[-n:, i], axis=0),
+        "velocity_body": nan3 if vb is None else np.mean(vb[-n:, i], axis=0),
+        "air_wings_body": nan3 if air is None else np.mean(air[-n:, i], axis=0),
+    }
 
 
 def beat_states(flight: Flight, samples_per_beat: int, i: int = 0) -> np.ndarray:
@@ -170,17 +246,17 @@ def flight_metrics(
     spread = float(np.ptp((crank - crank[0] + math.pi) % (2 * math.pi) - math.pi))
     early = t <= FLIP_WINDOW_S
     final_mean = float(mean_pitch[-1])
-    on_box = forward = flow = math.nan
+    means = window_means(flight, p, i)
+    on_box = math.nan
     if flight.fdc_ref is not None:
-        refs = flight.fdc_ref[window, i]
+        # the references held over the means' window, each control tick as long as it holds
+        refs = flight.fdc_ref[-window_samples(flight, p) :, i]
         lo, hi = np.asarray(p.fdc_min), np.asarray(p.fdc_max)
         at_end = np.isclose(refs, lo, rtol=0.0, atol=1e-9) | np.isclose(refs, hi, rtol=0.0,
                                                                         atol=1e-9)  # fmt: skip
         on_box = float(np.mean(np.any(at_end, axis=1)))
-    if flight.v_body is not None and flight.air_wings_body is not None:
-        forward = float(np.mean(flight.v_body[window, i, 0]))
-        air = np.mean(flight.air_wings_body[window, i], axis=0)
-        flow = math.degrees(math.atan2(math.hypot(air[1], air[2]), abs(air[0])))
+    forward = float(means["velocity_body"][0])
+    flow = flow_angle_deg(means["air_wings_body"])
     return FlightMetrics(
         transient_s=transient,
         held=held,
@@ -202,4 +278,8 @@ def flight_metrics(
         fdc_on_box_fraction=on_box,
         forward_speed_body=forward,
         flow_angle_deg=flow,
+        window_pitch_deg=means["pitch_deg"],
+        window_velocity=means["velocity"],
+        window_velocity_body=means["velocity_body"],
+        window_air_wings_body=means["air_wings_body"],
     )
