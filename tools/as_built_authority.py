@@ -1,6 +1,10 @@
 """Hover authority of the as-built model over the FDC box, body held (docs/as_built_flight.md).
 
-    python tools/as_built_authority.py [--stiffness 0.04] [--balance-mm B] [--points 36]
+    python tools/as_built_authority.py [--stiffness K] [--balance-mm B] [--points 36]
+
+``--stiffness`` (radius plate, N m/rad) and ``--balance-mm`` default to the calibrated model's
+values, read from ``AerobatParams()``; ``--stiffness`` keeps the model's humerus-to-radius
+stiffness ratio (1/20).
 
 Every setting of the 3^4 grid of the FDC box (each FDC at its minimum, nominal and maximum):
 cycle-mean loads about the system CoM with the body held still, the plates' periodic
@@ -42,17 +46,24 @@ def box_loads(p: AerobatParams, points: int) -> dict[tuple[int, ...], tuple[floa
 
 
 def main() -> None:
+    model = AerobatParams()
+    k_model, b_model = model.feathering.stiffness_radius, 1e3 * model.mass.balance
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--stiffness", type=float, default=0.04, help="radius plate, N m/rad")
-    ap.add_argument("--balance-mm", type=float, default=None,
-                    help="mass.balance, mm (default the model's)")  # fmt: skip
+    ap.add_argument("--stiffness", type=float, default=k_model,
+                    help=f"radius plate, N m/rad (default the model's, {k_model:g})")  # fmt: skip
+    ap.add_argument("--balance-mm", type=float, default=b_model,
+                    help=f"mass.balance, mm (default the model's, {b_model:g})")  # fmt: skip
     ap.add_argument("--points", type=int, default=36, help="crank samples per wingbeat")
     args = ap.parse_args()
     k = args.stiffness
-    ov = {"feathering.stiffness_radius": k, "feathering.stiffness_humerus": k / 20.0}
-    if args.balance_mm is not None:
-        ov["mass.balance"] = args.balance_mm * 1e-3
-    p = AerobatParams.as_built(**ov)
+    if not (math.isfinite(k) and k > 0.0):
+        raise SystemExit(f"--stiffness must be a positive number of N m/rad, got {k}")
+    humerus_ratio = model.feathering.stiffness_humerus / k_model
+    p = AerobatParams.as_built(**{
+        "feathering.stiffness_radius": k,
+        "feathering.stiffness_humerus": humerus_ratio * k,
+        "mass.balance": args.balance_mm * 1e-3,
+    })  # fmt: skip
     t0 = time.perf_counter()
     loads = box_loads(p, args.points)
     weight = p.mass.total_mass * p.world.gravity
