@@ -1,11 +1,12 @@
 """The figures docs/coupling.md quotes for the rigid coupling, from the tests' own helpers.
 
-    python tools/rigid_coupling_evidence.py [--model {paper_2021,as_built}]
+    python tools/rigid_coupling_evidence.py [--model {paper_2021,as_built}] [--set KEY=VALUE ...]
 
 On the named model (a key of ``aerobat_gym.params.MODELS``, default ``as_built``, the default
-parameters), prints (i) the largest relative drift of linear and angular momentum with gravity
-and air off while the wings flap and the FDCs step (``tests/test_rigid.py::_momentum_drift``): 1 s
-at dt = 2.5e-4 s, and 0.5 s at 1e-3 and 5e-4 s with their ratio; (ii) the largest pitch and
+parameters; ``--set`` overrides its parameters, e.g. ``feathering.damping_ratio=1.0``), prints
+(i) the largest relative drift of linear and angular momentum with gravity and air off while
+the wings flap and the FDCs step (``tests/test_rigid.py::_momentum_drift``): 1 s at
+dt = 2.5e-4 s, and 0.5 s at 1e-3 and 5e-4 s with their ratio; (ii) the largest pitch and
 position gap between the spring and the rigid couplings over the 0.3 s flight with the FDCs
 swept through the box (``_flight``) for springs 4x softer, at, and 4x stiffer than the default,
 as ``test_stiffer_springs_approach_the_rigid_coupling`` flies them.
@@ -19,6 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from aerobat_gym.params import MODELS, model_params
@@ -29,7 +31,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", choices=tuple(MODELS), default="as_built",
                     help="the robot (default as_built, the default parameters)")  # fmt: skip
-    p = model_params(ap.parse_args().model)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a parameter of the model (YAML value)")  # fmt: skip
+    args = ap.parse_args()
+    over = {}
+    for item in args.set:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--set takes KEY=VALUE, got {item!r}")
+        over[key] = yaml.safe_load(text)
+    p = model_params(args.model).replace(over)
     dP, dL = _momentum_drift(2.5e-4, base=p)
     print(f"momentum drift over 1 s at dt 2.5e-4: linear {dP:.2g}, angular {dL:.2g}")
     d1 = np.array(_momentum_drift(1e-3, duration=0.5, base=p))
