@@ -5,7 +5,9 @@ hover authority the physics does not give (nose down at lift)."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -139,3 +141,32 @@ def test_trim_map_leaves_a_gap_where_the_held_inflow_has_no_fixed_point(monkeypa
     assert np.all(np.isnan(tm.lift[0, 0])) and np.all(np.isfinite(tm.lift[0, 1]))
     d = json.loads(json.dumps(tm.to_dict()))
     assert d["lift_mN"][0][0] == [None, None] and None not in d["lift_mN"][0][1]
+
+
+def _tool(name: str):
+    """tools/<name>.py as a module (tools/ is no package)."""
+    path = Path(__file__).resolve().parent.parent / "tools" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_authority_tool_defaults_to_the_calibrated_model() -> None:
+    """tools/as_built_authority.py without flags studies AerobatParams() itself; a named
+    stiffness keeps the model's humerus-to-radius ratio."""
+    tool = _tool("as_built_authority")
+    args = tool.parser().parse_args([])
+    assert args.stiffness == P.feathering.stiffness_radius
+    assert args.balance_mm * 1e-3 == pytest.approx(P.mass.balance, abs=1e-15)
+    p = tool.authority_params(args.stiffness, args.balance_mm)
+    assert p.feathering.stiffness_radius == P.feathering.stiffness_radius
+    assert p.feathering.stiffness_humerus == pytest.approx(P.feathering.stiffness_humerus)
+    assert p.mass.balance == pytest.approx(P.mass.balance, abs=1e-15)
+    assert p.replace({"feathering.stiffness_humerus": P.feathering.stiffness_humerus,
+                      "mass.balance": P.mass.balance}) == P  # fmt: skip
+    first = tool.authority_params(0.04, -22.0)  # the first calibration point's tables
+    assert first.feathering.stiffness_humerus == pytest.approx(0.002)
+    assert first.mass.balance == pytest.approx(-0.022)
+    with pytest.raises(ValueError, match="stiffness"):
+        tool.authority_params(0.0, 0.0)

@@ -45,7 +45,8 @@ def box_loads(p: AerobatParams, points: int) -> dict[tuple[int, ...], tuple[floa
     return out
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The command line; its defaults are the calibrated model's (``AerobatParams()``)."""
     model = AerobatParams()
     k_model, b_model = model.feathering.stiffness_radius, 1e3 * model.mass.balance
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -54,16 +55,30 @@ def main() -> None:
     ap.add_argument("--balance-mm", type=float, default=b_model,
                     help=f"mass.balance, mm (default the model's, {b_model:g})")  # fmt: skip
     ap.add_argument("--points", type=int, default=36, help="crank samples per wingbeat")
-    args = ap.parse_args()
-    k = args.stiffness
-    if not (math.isfinite(k) and k > 0.0):
-        raise SystemExit(f"--stiffness must be a positive number of N m/rad, got {k}")
-    humerus_ratio = model.feathering.stiffness_humerus / k_model
-    p = AerobatParams.as_built(**{
-        "feathering.stiffness_radius": k,
-        "feathering.stiffness_humerus": humerus_ratio * k,
-        "mass.balance": args.balance_mm * 1e-3,
+    return ap
+
+
+def authority_params(stiffness: float, balance_mm: float) -> AerobatParams:
+    """``AerobatParams.as_built()`` with the radius plate's stiffness (N m/rad), the humerus
+    plate's at the model's ratio to it, and the balance (mm)."""
+    if not (math.isfinite(stiffness) and stiffness > 0.0):
+        raise ValueError(f"--stiffness must be a positive number of N m/rad, got {stiffness}")
+    model = AerobatParams()
+    ratio = model.feathering.stiffness_humerus / model.feathering.stiffness_radius
+    return AerobatParams.as_built(**{
+        "feathering.stiffness_radius": stiffness,
+        "feathering.stiffness_humerus": ratio * stiffness,
+        "mass.balance": balance_mm * 1e-3,
     })  # fmt: skip
+
+
+def main() -> None:
+    args = parser().parse_args()
+    try:
+        p = authority_params(args.stiffness, args.balance_mm)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+    k = args.stiffness
     t0 = time.perf_counter()
     loads = box_loads(p, args.points)
     weight = p.mass.total_mass * p.world.gravity
