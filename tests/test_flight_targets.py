@@ -114,6 +114,12 @@ def test_window_means_take_whole_wingbeats_once_each():
     assert math.radians(means["pitch_deg"]) == pytest.approx(mean, abs=1e-12)
     per_tick = fl.v_world[-400:, 0, 2][3::4]  # the sample at the end of each 20 ms tick
     assert per_tick.mean() == pytest.approx(mean + amp)
+    # the window counts the flight's own samples: 20 wingbeats at any interval that divides one
+    assert window_samples(_synthetic_flight(2001, 0.0025, np.cos), p) == 800
+    assert window_samples(_synthetic_flight(251, 0.02, np.cos), p) == 100
+    assert window_samples(_synthetic_flight(41, SAMPLE_DT, np.cos), p) == 40  # a 0.2 s flight
+    with pytest.raises(ValueError, match="wingbeat period"):
+        window_samples(_synthetic_flight(101, 0.03, np.cos), p)
 
 
 def test_flow_angle_is_off_the_chord_line_either_way_along_it():

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from aerobat_gym import metrics
 from aerobat_gym.metrics import (
     SETTLE_TOL,
     beat_relative_change,
@@ -25,7 +26,7 @@ from aerobat_gym.metrics import (
 )
 from aerobat_gym.params import AerobatParams
 
-from .flights import Flight, samples_per_beat
+from .flights import Flight, samples_per_beat, wingbeat_period
 
 #: Tolerance of "pitch held": the wingbeat-mean pitch within this of the reference, rad
 #: (33 +- 3 deg for the paper's reference): the evaluation's settling band, one definition.
@@ -176,9 +177,13 @@ def flow_angle_deg(air_body) -> float:
 def window_samples(flight: Flight, params: AerobatParams) -> int:
     """How many of the flight's last samples the window means take: the whole wingbeats
     nearest HOLD_WINDOW_S (20 beats, 400 samples at 10 Hz and 5 ms), at most the flight's
-    whole beats (one beat if it is shorter)."""
-    spb = samples_per_beat(params)
-    period = spb * float(flight.t[1] - flight.t[0])
+    whole beats (one beat if it is shorter), at the flight's own sample interval.
+
+    Raises:
+        ValueError: the wingbeat is not a whole number of the flight's samples.
+    """
+    period = wingbeat_period(params)
+    spb = metrics.samples_per_beat(period, float(flight.t[1] - flight.t[0]))
     beats = min(round(HOLD_WINDOW_S / period), (flight.t.size - 1) // spb)
     return max(1, beats) * spb
 
