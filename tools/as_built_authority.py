@@ -1,6 +1,10 @@
 """Hover authority of the as-built model over the FDC box, body held (docs/as_built_flight.md).
 
-    python tools/as_built_authority.py [--stiffness 0.04] [--balance-mm B] [--points 36]
+    python tools/as_built_authority.py [--stiffness K] [--balance-mm B] [--points 36]
+
+``--stiffness`` (radius plate, N m/rad) and ``--balance-mm`` default to the calibrated model's
+values, read from ``AerobatParams()``; ``--stiffness`` keeps the model's humerus-to-radius
+stiffness ratio (1/20).
 
 Every setting of the 3^4 grid of the FDC box (each FDC at its minimum, nominal and maximum):
 cycle-mean loads about the system CoM with the body held still, the plates' periodic
@@ -41,18 +45,40 @@ def box_loads(p: AerobatParams, points: int) -> dict[tuple[int, ...], tuple[floa
     return out
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The command line; its defaults are the calibrated model's (``AerobatParams()``)."""
+    model = AerobatParams()
+    k_model, b_model = model.feathering.stiffness_radius, 1e3 * model.mass.balance
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--stiffness", type=float, default=0.04, help="radius plate, N m/rad")
-    ap.add_argument("--balance-mm", type=float, default=None,
-                    help="mass.balance, mm (default the model's)")  # fmt: skip
+    ap.add_argument("--stiffness", type=float, default=k_model,
+                    help=f"radius plate, N m/rad (default the model's, {k_model:g})")  # fmt: skip
+    ap.add_argument("--balance-mm", type=float, default=b_model,
+                    help=f"mass.balance, mm (default the model's, {b_model:g})")  # fmt: skip
     ap.add_argument("--points", type=int, default=36, help="crank samples per wingbeat")
-    args = ap.parse_args()
+    return ap
+
+
+def authority_params(stiffness: float, balance_mm: float) -> AerobatParams:
+    """``AerobatParams.as_built()`` with the radius plate's stiffness (N m/rad), the humerus
+    plate's at the model's ratio to it, and the balance (mm)."""
+    if not (math.isfinite(stiffness) and stiffness > 0.0):
+        raise ValueError(f"--stiffness must be a positive number of N m/rad, got {stiffness}")
+    model = AerobatParams()
+    ratio = model.feathering.stiffness_humerus / model.feathering.stiffness_radius
+    return AerobatParams.as_built(**{
+        "feathering.stiffness_radius": stiffness,
+        "feathering.stiffness_humerus": ratio * stiffness,
+        "mass.balance": balance_mm * 1e-3,
+    })  # fmt: skip
+
+
+def main() -> None:
+    args = parser().parse_args()
+    try:
+        p = authority_params(args.stiffness, args.balance_mm)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     k = args.stiffness
-    ov = {"feathering.stiffness_radius": k, "feathering.stiffness_humerus": k / 20.0}
-    if args.balance_mm is not None:
-        ov["mass.balance"] = args.balance_mm * 1e-3
-    p = AerobatParams.as_built(**ov)
     t0 = time.perf_counter()
     loads = box_loads(p, args.points)
     weight = p.mass.total_mass * p.world.gravity
