@@ -1,0 +1,149 @@
+"""The summary tables of docs/agents_v2.md, printed from the stored evaluations.
+
+Usage (from the repo root)::
+
+    python tools/agents_v2_tables.py [--data DIR] [--clean DIR]
+
+(defaults: docs/data/agents/v2 and docs/data/agents/v2-clean). Reads each task's
+held-out-physics evaluation (``<data>/eval-<task>/robustness.json`` and its
+``nominal/report.json``, written by ``evaluate.py --shipped --env Aerobat/<Task>-v2 --physics
+all``) and prints, as Markdown: the held-out-seed table (whole-episode and settled-window RMSE
+with intervals, survival, verdict), the held-out-physics table (baseline / PPO settled RMSE
+IQM and PPO's change per condition), and, where ``--clean`` holds the same evaluation of the
+clean-sensor agents, the two trainings side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+TASKS = ("PitchHold", "PitchTrack", "GustRejection", "AttitudeHold")
+CONDITION_WORDS = {
+    "nominal": "nominal",
+    "mass": "mass +-10 %",
+    "fdc_bandwidth": "FDC bandwidth x0.7",
+    "sensor_noise": "sensor noise",
+    "wind": "mean wind 1 m/s",
+}
+
+
+def _find(root: Path, task: str) -> Path | None:
+    """The evaluation folder of ``task`` under ``root`` (eval-<task> or a combined one)."""
+    for folder in sorted(root.glob("eval-*")):
+        rob = folder / "robustness.json"
+        if rob.is_file() and f"Aerobat/{task}-v2" in json.loads(rob.read_text())["tasks"]:
+            return folder
+    return None
+
+
+def _ci(e: dict, fmt: str = "{:.2f}") -> str:
+    return f"{fmt.format(e['value'])} [{fmt.format(e['ci'][0])}, {fmt.format(e['ci'][1])}]"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def held_out_seeds(root: Path) -> list[str]:
+    lines = [
+        "| task | policy | whole-episode RMSE (deg) | settled RMSE (deg) | survival | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for task in TASKS:
+        folder = _find(root, task)
+        if folder is None:
+            continue
+        env_id = f"Aerobat/{task}-v2"
+        rob = json.loads((folder / "robustness.json").read_text())["tasks"][env_id]
+        rows = json.loads((folder / "nominal" / "report.json").read_text())["tasks"][env_id]
+        verdict = rob["conditions"]["nominal"]["verdict"]
+        for side in ("baseline_row", "ppo_row"):
+            m = rows["rows"][rob[side]]["metrics"]
+            cell = ""
+            if side == "ppo_row" and verdict is not None:
+                change = rob["conditions"]["nominal"]["change"]
+                cell = f"**{'PASS' if verdict['met'] else 'FAIL'}, {100 * change:+.0f} %**"
+            lines.append(
+                f"| {task}-v2 | {rob[side]} | {_ci(m['pitch_rmse_wingbeat_deg']['iqm'])} | "
+                f"{_ci(m['pitch_rmse_settled_deg']['iqm'])} | "
+                f"{_pct(m['survived']['mean']['value'])} | {cell} |"
+            )
+    return lines
+
+
+def _cell(entry: dict) -> str:
+    b, p = entry["baseline"], entry["ppo"]
+    text = f"{b['rmse']['value']:.2f} / {p['rmse']['value']:.2f}"
+    survival = [
+        f"{who} survives {_pct(s['survival']['value'])}"
+        for who, s in (("baseline", b), ("PPO", p))
+        if s["survival"]["value"] < 1.0
+    ]
+    if survival:
+        text += " (" + "; ".join(survival) + ")"
+    return text + f" ({100 * entry['change']:+.0f} %)"
+
+
+def held_out_physics(root: Path) -> list[str]:
+    found = {t: _find(root, t) for t in TASKS}
+    tasks = [t for t in TASKS if found[t] is not None]
+    reports = {
+        t: json.loads((found[t] / "robustness.json").read_text())["tasks"][f"Aerobat/{t}-v2"]
+        for t in tasks
+    }
+    lines = [
+        "| condition | " + " | ".join(f"{t}-v2: baseline / PPO" for t in tasks) + " |",
+        "|---|" + "---|" * len(tasks),
+    ]
+    for cond, words in CONDITION_WORDS.items():
+        cells = [_cell(reports[t]["conditions"][cond]) for t in tasks]
+        lines.append(f"| {words} | " + " | ".join(cells) + " |")
+    verdicts = []
+    for t in tasks:
+        v = reports[t]["verdict"]
+        verdicts.append("PASS" if v["met"] else "FAIL (" + ", ".join(v["failing"]) + ")")
+    lines.append("| target (>= 15 % below on every condition) | " + " | ".join(verdicts) + " |")
+    return lines
+
+
+def side_by_side(root: Path, clean: Path) -> list[str]:
+    lines = [
+        "| task | condition | baseline | PPO, clean sensors | PPO, noise + randomization |",
+        "|---|---|---|---|---|",
+    ]
+    for task in TASKS:
+        a, b = _find(clean, task), _find(root, task)
+        if a is None or b is None:
+            continue
+        env_id = f"Aerobat/{task}-v2"
+        ra = json.loads((a / "robustness.json").read_text())["tasks"][env_id]["conditions"]
+        rb = json.loads((b / "robustness.json").read_text())["tasks"][env_id]["conditions"]
+        for cond in ("nominal", "sensor_noise", "wind"):
+            base = rb[cond]["baseline"]["rmse"]["value"]
+            lines.append(
+                f"| {task}-v2 | {CONDITION_WORDS[cond]} | {base:.2f} | "
+                f"{ra[cond]['ppo']['rmse']['value']:.2f} ({100 * ra[cond]['change']:+.0f} %) | "
+                f"{rb[cond]['ppo']['rmse']['value']:.2f} ({100 * rb[cond]['change']:+.0f} %) |"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=Path("docs/data/agents/v2"))
+    ap.add_argument("--clean", type=Path, default=Path("docs/data/agents/v2-clean"))
+    args = ap.parse_args(argv)
+    print("Held-out seeds (settled-window verdict):\n")
+    print("\n".join(held_out_seeds(args.data)))
+    print("\nHeld-out physics (settled RMSE IQM, deg):\n")
+    print("\n".join(held_out_physics(args.data)))
+    if args.clean.is_dir():
+        print("\nClean-sensor training against noise + randomization (settled RMSE IQM, deg):\n")
+        print("\n".join(side_by_side(args.data, args.clean)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
