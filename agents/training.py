@@ -93,18 +93,17 @@ def make_envs(env_id: str, hp: Mapping[str, Any], seed: int):
 
     from agents.vec_env import AerobatSB3VecEnv
 
+    def make(num_envs: int, kwargs: dict[str, Any], given: str):
+        try:
+            return VecMonitor(AerobatSB3VecEnv(env_id, num_envs=num_envs, **kwargs))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{given} are not accepted by {env_id}: {exc}") from None
+
     env_kwargs = dict(hp.get("env_kwargs") or {})
-    train_kwargs = {**env_kwargs, **(hp.get("train_env_kwargs") or {})}
-    try:
-        venv = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=hp["n_envs"], **train_kwargs))
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(
-            f"env_kwargs with train_env_kwargs, {train_kwargs}, are not accepted by {env_id}: {exc}"
-        ) from None
-    try:
-        eval_env = VecMonitor(AerobatSB3VecEnv(env_id, num_envs=1, **env_kwargs))
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"env_kwargs {env_kwargs} are not accepted by {env_id}: {exc}") from None
+    extra = dict(hp.get("train_env_kwargs") or {})
+    given = f"env_kwargs {env_kwargs}" + (f" with train_env_kwargs {extra}" if extra else "")
+    venv = make(hp["n_envs"], {**env_kwargs, **extra}, given)
+    eval_env = make(1, env_kwargs, f"env_kwargs {env_kwargs}")
     venv.seed(seed)
     return venv, eval_env
 

@@ -339,7 +339,7 @@ def test_train_env_kwargs_reach_the_training_robots_only(tmp_path):
         eval_env.close()
     for bad, match in (
         ("[1, 2]", "train_env_kwargs = .* must be a mapping"),
-        ("{sensor_noise: {attitude: -1.0}}", r"train_env_kwargs, .* are not accepted"),
+        ("{sensor_noise: {attitude: -1.0}}", r"with train_env_kwargs .* are not accepted"),
     ):
         path.write_text(
             f"train.py:\n  Aerobat/PitchHold-v1:\n    train_env_kwargs: {bad}\n"

@@ -75,15 +75,12 @@ def held_out_seeds(root: Path) -> list[str]:
 
 def _cell(entry: dict) -> str:
     b, p = entry["baseline"], entry["ppo"]
-    text = f"{b['rmse']['value']:.2f} / {p['rmse']['value']:.2f}"
-    survival = [
+    notes = [f"{100 * entry['change']:+.0f} %"] + [
         f"{who} survives {_pct(s['survival']['value'])}"
         for who, s in (("baseline", b), ("PPO", p))
         if s["survival"]["value"] < 1.0
     ]
-    if survival:
-        text += " (" + "; ".join(survival) + ")"
-    return text + f" ({100 * entry['change']:+.0f} %)"
+    return f"{b['rmse']['value']:.2f} / {p['rmse']['value']:.2f} ({'; '.join(notes)})"
 
 
 def held_out_physics(root: Path) -> list[str]:
