@@ -1,13 +1,39 @@
 env_id: Aerobat/AttitudeHold-v2
 seed: 3
-timesteps: 501760
+timesteps: 1001472
 hyperparams:
   eval_freq: 50000
   eval_episodes: 8
   torch_threads: 1
+  train_env_kwargs:
+    sensor_noise:
+      attitude: 0.02617993877991494
+      omega: 0.075
+      velocity: 0.075
+      crank: 0.02617993877991494
+      fdc: 3.0e-05
+    domain_randomization:
+      mass_scale:
+      - 1.0
+      - 1.0
+      spring_scale:
+      - 0.9
+      - 1.1
+      damper_scale:
+      - 0.8
+      - 1.2
+      aero_scale:
+      - 0.9
+      - 1.1
+      fdc_bandwidth_scale:
+      - 0.8
+      - 1.0
+      wind_speed:
+      - 0.0
+      - 0.5
   policy: MlpPolicy
   n_envs: 16
-  n_timesteps: 500000
+  n_timesteps: 1000000
   n_steps: 128
   batch_size: 256
   n_epochs: 16
