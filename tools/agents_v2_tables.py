@@ -7,7 +7,8 @@ Usage (from the repo root)::
 (defaults: docs/data/agents/v2 and docs/data/agents/v2-clean). Reads each task's
 held-out-physics evaluation (``<data>/eval-<task>/robustness.json`` and its
 ``nominal/report.json``, written by ``evaluate.py --shipped --env Aerobat/<Task>-v2 --physics
-all``) and prints, as Markdown: the held-out-seed table (whole-episode and settled-window RMSE
+all``) and prints, as Markdown: the training table (from the run files of ``agents/trained``
+and ``<data>/curves_<Task>.json``), the held-out-seed table (whole-episode and settled-window RMSE
 with intervals, survival, verdict), the held-out-physics table (baseline / PPO settled RMSE
 IQM and PPO's change per condition), and, where ``--clean`` holds the same evaluation of the
 clean-sensor agents, the two trainings side by side.
@@ -127,12 +128,49 @@ def side_by_side(root: Path, clean: Path) -> list[str]:
     return lines
 
 
+def training(agents: Path, data: Path) -> list[str]:
+    """Per task: steps per seed, wall time per seed, steps/s, best training evaluation per
+    seed (run files of ``agents/trained/<Task>-v2``) and steps to plateau (``curves_*.json``)."""
+    lines = [
+        "| task | steps per seed | wall time per seed (s) | steps/s per run | best training "
+        "evaluation (seeds 0-4) | steps to plateau (mean of the seeds) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for task in TASKS:
+        runs = sorted((agents / f"{task}-v2").glob("seed*/meta.json"))
+        curves = data / f"curves_{task}.json"
+        if not runs or not curves.is_file():
+            continue
+        metas = [json.loads(m.read_text()) for m in runs]
+        walls = [
+            m.get("wall_seconds_this_session", 0.0)
+            + sum(h.get("wall_seconds_this_session", 0.0) for h in m.get("history", []))
+            for m in metas
+        ]
+        rates = [m["num_timesteps"] / w for m, w in zip(metas, walls, strict=True)]
+        best = [json.loads((m.parent / "best" / "best.json").read_text()) for m in runs]
+        plateau = json.loads(curves.read_text())["mean"]["plateau"]
+        lines.append(
+            f"| {task}-v2 | {metas[0]['num_timesteps']:,} | "
+            + ", ".join(f"{w:.0f}" for w in walls)
+            + f" | {min(rates):,.0f}-{max(rates):,.0f} | "
+            + ", ".join(f"{b['mean_reward']:.1f}" for b in best)
+            + f" | {plateau['step'] / 1000:.0f}k"
+            + (", still rising" if plateau["still_rising"] else "")
+            + " |"
+        )
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=Path("docs/data/agents/v2"))
     ap.add_argument("--clean", type=Path, default=Path("docs/data/agents/v2-clean"))
+    ap.add_argument("--agents", type=Path, default=Path("agents/trained"))
     args = ap.parse_args(argv)
-    print("Held-out seeds (settled-window verdict):\n")
+    print("Training:\n")
+    print("\n".join(training(args.agents, args.data)))
+    print("\nHeld-out seeds (settled-window verdict):\n")
     print("\n".join(held_out_seeds(args.data)))
     print("\nHeld-out physics (settled RMSE IQM, deg):\n")
     print("\n".join(held_out_physics(args.data)))

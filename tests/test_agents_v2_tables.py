@@ -1,0 +1,45 @@
+"""docs/agents_v2.md's tables are the ones tools/agents_v2_tables.py prints from the stored
+evaluations and the shipped run files: a number on the page that the data do not hold fails."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import io
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TOOL = ROOT / "tools" / "agents_v2_tables.py"
+PAGE = ROOT / "docs" / "agents_v2.md"
+
+
+def _tool_output() -> str:
+    spec = importlib.util.spec_from_file_location("agents_v2_tables", TOOL)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert (
+            module.main(
+                [
+                    "--data", str(ROOT / "docs/data/agents/v2"),
+                    "--clean", str(ROOT / "docs/data/agents/v2-clean"),
+                    "--agents", str(ROOT / "agents/trained"),
+                ]
+            )
+            == 0
+        )  # fmt: skip
+    return buf.getvalue()
+
+
+def test_every_table_of_the_page_is_the_tools() -> None:
+    out = _tool_output()
+    tables = [t.strip() for t in out.split("\n\n") if t.lstrip().startswith("|")]
+    assert len(tables) == 4, out  # training, held-out seeds, held-out physics, side by side
+    page = PAGE.read_text(encoding="utf-8")
+    for table in tables:
+        assert table in page, f"docs/agents_v2.md lacks this table, as the tool prints it:\n{table}"
+    # every v2 task is in the held-out tables
+    for task in ("PitchHold", "PitchTrack", "GustRejection", "AttitudeHold"):
+        assert f"| {task}-v2 | baseline" in tables[1] and f"{task}-v2: baseline / PPO" in tables[2]
