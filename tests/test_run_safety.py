@@ -299,8 +299,13 @@ def test_readme_training_command_as_written(tmp_path) -> None:
     )
     hp = repo / "agents" / "hyperparams" / "ppo.yml"
     text = hp.read_text()
-    assert text.count("n_timesteps: 1000000") == 1
-    hp.write_text(text.replace("n_timesteps: 1000000", "n_timesteps: 4096"))
+    # the budget PitchHold-v1 takes: the defaults block's (other blocks set their own)
+    head, start, rest = text.partition("defaults: &defaults\n")
+    block, gap, tail = rest.partition("\n\n")
+    assert start and block.count("n_timesteps: 1000000") == 1
+    hp.write_text(
+        head + start + block.replace("n_timesteps: 1000000", "n_timesteps: 4096") + gap + tail
+    )
     venv_python = Path(sys.prefix) / "bin" / "python"
     if venv_python.exists():
         (repo / ".venv").symlink_to(sys.prefix)  # the README's .venv/bin/python
