@@ -49,29 +49,40 @@ def test_step_accepts_numpy_scalars(duration) -> None:
     assert sim.time == pytest.approx(float(duration), abs=1e-9)
 
 
-def test_long_steps_run_in_chunks_that_ctrl_c_interrupts() -> None:
+def test_long_steps_run_in_chunks_that_ctrl_c_interrupts(monkeypatch) -> None:
     """Simulator.step(600 s) on one robot would run for many seconds in one compiled call;
-    in chunks, a KeyboardInterrupt (what Ctrl-C raises) takes effect at the next chunk, and
-    the state and clock stay consistent with each other."""
+    in chunks, a KeyboardInterrupt (what Ctrl-C raises; here the same signal path, raised as
+    the third chunk returns, so no timer races the machine's load) takes effect at the next
+    chunk, and the state and clock stay consistent with each other."""
     import _thread
-    import threading
-    import time
+    import signal
 
+    from aerobat_gym.physics import simulator as sim_module
     from aerobat_gym.physics.simulator import CHUNK_ROBOT_STEPS, MAX_STEP_DURATION
 
     sim = Simulator()
-    sim.step(sim.fdc_nominal, 0.01)  # compiled before the clock starts
-    timer = threading.Timer(0.3, _thread.interrupt_main)
-    t0 = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        sim.step(sim.fdc_nominal, MAX_STEP_DURATION)
-    elapsed = time.perf_counter() - t0
-    timer.cancel()
+    sim.step(sim.fdc_nominal, 0.01)  # compiled first
+    chunks = []
+    for name in ("run_serial", "run_parallel"):
+        original = getattr(sim_module.it, name)
+
+        def counted(*args, _original=original):
+            _original(*args)
+            chunks.append(1)
+            if len(chunks) == 3:
+                _thread.interrupt_main()  # Ctrl-C arriving during the third chunk
+
+        monkeypatch.setattr(sim_module.it, name, counted)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.step(sim.fdc_nominal, MAX_STEP_DURATION)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     chunk_seconds = CHUNK_ROBOT_STEPS * sim.dt
-    assert 0.01 < sim.time < 0.01 + 10 * chunk_seconds < MAX_STEP_DURATION
+    assert len(chunks) == 3  # stopped at once, not after the 600 s
+    assert 0.01 < sim.time <= 0.01 + 3 * chunk_seconds + 1e-9 < MAX_STEP_DURATION
     assert round((sim.time - 0.01) / chunk_seconds, 9).is_integer()  # whole chunks
-    assert elapsed < 5.0  # far less than the full 600 s call would take
     assert not sim.diverged()[0] and np.isfinite(sim.get_state()).all()
 
 
