@@ -1276,6 +1276,15 @@ MODELS: dict[str, Callable[[], AerobatParams]] = {
 }
 
 
+#: The name of parameters that equal none of :data:`MODELS`.
+CUSTOM_MODEL = "custom"
+
+
+def model_name(params: AerobatParams) -> str:
+    """The key of :data:`MODELS` whose parameters equal ``params``, else :data:`CUSTOM_MODEL`."""
+    return next((n for n, make in MODELS.items() if make() == params), CUSTOM_MODEL)
+
+
 def model_params(name: str) -> AerobatParams:
     """The parameters of the named model (a key of :data:`MODELS`).
 

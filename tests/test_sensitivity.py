@@ -98,7 +98,8 @@ def test_rigid_plates_lever_arm_is_the_balance() -> None:
 def test_default_study_flies_the_as_built_loads(result) -> None:
     # the default robot's feathered plates push mostly along body x (hover trim pitch far from
     # level) and give the FDCs a lever arm of their own: the moment per unit lift moves by the
-    # issue's 5 mm at least across the sweeps, where the rigid plates hold it at the balance
+    # hover-authority target's 5 mm (docs/as_built_flight.md) at least across the sweeps,
+    # where the rigid plates hold it at the balance
     assert result.model == "as_built" == DEFAULT_MODEL
     assert math.degrees(result.nominal.hover_trim_pitch) > 45.0
     arms = np.array([lv.moment_per_lift for lv in _levels(result)])

@@ -21,6 +21,7 @@ import numpy as np
 
 from aerobat_gym.params import FDC_NAMES, MODELS, AerobatParams, model_params
 from aerobat_gym.physics import Simulator
+from aerobat_gym.studies._io import model_summary
 
 
 def corners(sim: Simulator) -> np.ndarray:
@@ -78,9 +79,7 @@ def main() -> None:
                     help="the robot (default as_built, the default parameters)")  # fmt: skip
     args = ap.parse_args()
     p = model_params(args.model)
-    print(f"model {args.model}: balance {p.balance * 1e3:+.0f} mm, feathering "
-          f"{'on' if p.feathering.enabled else 'off'}, inflow "
-          f"{'on' if p.inflow.enabled else 'off'}")  # fmt: skip
+    print(f"model {args.model}: {model_summary(p)}")
     zero_path_margins(p)
     lens, rms, div, rate = fly(p, "spring", 0.002)
     worst = int(np.argmax(rms[:16, 1]))

@@ -18,7 +18,7 @@ from gymnasium.error import ResetNeeded
 from aerobat_gym.envs.config import TaskConfig, number
 from aerobat_gym.envs.core import AerobatBatch, TaskArrays
 from aerobat_gym.envs.tasks import TASKS, configure, preset_of
-from aerobat_gym.params import MODELS, AerobatParams, model_params
+from aerobat_gym.params import AerobatParams, model_name, model_params
 from aerobat_gym.physics.simulator import NamedArrays
 
 if TYPE_CHECKING:  # matplotlib and viser load only when a frame is drawn
@@ -32,13 +32,11 @@ MAX_RENDER_SIDE = 8192
 #: or ``params``: the v1 tasks' robot, ``AerobatParams.paper_2021()``. The registered ids name
 #: their own (``aerobat_gym.ENV_IDS``: v1 ``"paper_2021"``, v2 ``"as_built"``).
 DEFAULT_MODEL = "paper_2021"
-#: :attr:`AerobatEnv.model` of an env whose ``params`` are none of the named models.
-CUSTOM_MODEL = "custom"
 
 
 def resolve_model(model: Any, params: Any) -> tuple[str, AerobatParams]:
     """(name, parameters) of the model an env runs: ``params`` if given (named after the model
-    it equals, else :data:`CUSTOM_MODEL`), else the named ``model`` (default
+    it equals, else :data:`~aerobat_gym.params.CUSTOM_MODEL`), else the named ``model`` (default
     :data:`DEFAULT_MODEL`).
 
     Raises:
@@ -53,8 +51,7 @@ def resolve_model(model: Any, params: Any) -> tuple[str, AerobatParams]:
         raise TypeError(f"params must be an AerobatParams, got {type(params).__name__}")
     if params == named:
         return (DEFAULT_MODEL if model is None else model), params
-    name = next((n for n, make in MODELS.items() if make() == params), CUSTOM_MODEL)
-    return name, params
+    return model_name(params), params
 
 
 class NamedData(NamedTuple):

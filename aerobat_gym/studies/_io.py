@@ -7,6 +7,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from aerobat_gym._files import git_commit
+from aerobat_gym.params import AerobatParams
 
 
 def existing_outputs(out_dir: str | Path, names: Iterable[str]) -> list[str]:
@@ -31,3 +32,13 @@ def provenance(command: str, wall_time_s: float) -> dict[str, object]:
         "created": _dt.datetime.now().isoformat(timespec="seconds"),
         "wall_time_s": wall_time_s,
     }
+
+
+def model_summary(params: AerobatParams) -> str:
+    """``balance +0 mm, feathering on, inflow on``: what of a model the held-body loads use,
+    for a study's first output line."""
+    on = {True: "on", False: "off"}
+    return (
+        f"balance {params.balance * 1e3:+.0f} mm, feathering {on[params.feathering.enabled]}, "
+        f"inflow {on[params.inflow.enabled]}"
+    )

@@ -24,6 +24,7 @@ import argparse
 
 from aerobat_gym.params import MODELS, AerobatParams, model_params
 from aerobat_gym.physics.loads import held_body_loads, wing_cycle
+from aerobat_gym.studies import _io
 
 
 def study(counts=(1, 2, 4, 8, 16, 32), num_points: int = 72, params: AerobatParams | None = None):
@@ -72,9 +73,7 @@ def main(argv=None) -> int:
     ap.add_argument("--points", type=int, default=72, help="crank samples per cycle")
     args = ap.parse_args(argv)
     p = model_params(args.model)
-    print(f"model {args.model}: balance {p.balance * 1e3:+.0f} mm, feathering "
-          f"{'on' if p.feathering.enabled else 'off'}, inflow "
-          f"{'on' if p.inflow.enabled else 'off'}, {args.points} crank samples")  # fmt: skip
+    print(f"model {args.model}: {_io.model_summary(p)}, {args.points} crank samples")
     print(markdown(study(tuple(args.counts), args.points, p)))
     return 0
 

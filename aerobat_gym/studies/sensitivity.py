@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from aerobat_gym.params import FDC_NAMES, MODELS, AerobatParams, model_params
+from aerobat_gym.params import FDC_NAMES, MODELS, AerobatParams, model_name, model_params
 from aerobat_gym.physics.linkage import JOINT_NAMES, solve_cycle, solve_linkage
 from aerobat_gym.physics.loads import held_body_loads, wing_cycle
 from aerobat_gym.studies import _io
@@ -73,8 +73,6 @@ EXIT_REFUSED = 2
 
 #: The model of the command line without ``--model``: the one :class:`AerobatParams` defaults to.
 DEFAULT_MODEL = "as_built"
-#: :attr:`SensitivityResult.model` of parameters that are none of the named models.
-CUSTOM_MODEL = "custom"
 
 _I_ELBOW = JOINT_NAMES.index("elbow")
 _I_WINGTIP = JOINT_NAMES.index("wingtip")
@@ -168,7 +166,7 @@ class SensitivityResult:
         crank_rate: crank speed, rad/s.
         load_points: crank samples per cycle of the loads.
         model: the key of :data:`aerobat_gym.params.MODELS` whose parameters ``params`` are,
-            or :data:`CUSTOM_MODEL`.
+            or :data:`~aerobat_gym.params.CUSTOM_MODEL`.
     """
 
     nominal: LevelResult
@@ -260,12 +258,6 @@ class SensitivityResult:
 
 def _md_row(cells: list[str]) -> str:
     return "| " + " | ".join(cells) + " |"
-
-
-def model_name(params: AerobatParams) -> str:
-    """The key of :data:`aerobat_gym.params.MODELS` whose parameters equal ``params``, else
-    :data:`CUSTOM_MODEL`."""
-    return next((n for n, make in MODELS.items() if make() == params), CUSTOM_MODEL)
 
 
 def evaluate_setting(
@@ -546,7 +538,7 @@ def write_outputs(
     md = [
         "# FDC sensitivity study",
         "",
-        f"Model {result.model}{_model_summary(result.params)}. "
+        f"Model {result.model} ({_io.model_summary(result.params)}). "
         f"{result.crank_rate / (2 * math.pi):.0f} Hz flapping, body held still in still air, "
         f"{result.num_points} crank samples per cycle ({result.load_points} for the loads), "
         f"{len(result.sweeps[FDC_NAMES[0]])} settings per FDC. "
@@ -568,15 +560,6 @@ def write_outputs(
     (d / DATA_JSON).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     paths["data_json"] = d / DATA_JSON
     return paths
-
-
-def _model_summary(p: AerobatParams) -> str:
-    """`` (balance B mm, feathering on, inflow off)``: what of the model the loads use."""
-    on = {True: "on", False: "off"}
-    return (
-        f" (balance {p.balance * 1e3:+.0f} mm, feathering {on[p.feathering.enabled]}, "
-        f"inflow {on[p.inflow.enabled]})"
-    )
 
 
 def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
@@ -630,7 +613,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
         print(f"error: --load-points must be >= 4, got {args.load_points}", file=sys.stderr)
         return EXIT_REFUSED
     params = model_params(args.model)
-    print(f"model {args.model}{_model_summary(params)}")
+    print(f"model {args.model} ({_io.model_summary(params)})")
     t0 = time.perf_counter()
     result = run_sensitivity(
         params, args.levels, args.points, load_points=args.load_points, progress=True
