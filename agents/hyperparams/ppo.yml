@@ -45,11 +45,13 @@ train.py:
   # The v2 agents train on noisy sensors and randomized robots, at settings the held-out
   # physics table (agents/evaluation/robustness.py) does not use: sensor noise 1.5x
   # SensorNoise() (evaluated at 1x), masses nominal (evaluated x U(0.9, 1.1)), FDC bandwidth
-  # x U(0.8, 1) (evaluated x 0.7), mean wind U(0, 0.5) m/s (evaluated at 1 m/s); springs,
-  # dampers and aerodynamic coefficients as DomainRandomization's defaults (docs/agents_v2.md)
-  Aerobat/PitchHold-v2: &robust
-    train_env_kwargs:
-      sensor_noise:
+  # x U(0.8, 1) (evaluated x 0.7), a mean wind (evaluated at 1 m/s); springs, dampers and
+  # aerodynamic coefficients as DomainRandomization's defaults (docs/agents_v2.md).
+  # GustRejection-v2 trains in winds of U(0, 0.5) m/s and passes the 1 m/s condition; the
+  # other three failed it from that range and train in U(0, 0.8) m/s
+  Aerobat/GustRejection-v2:
+    train_env_kwargs: &robust
+      sensor_noise: &training_noise
         attitude: 0.02617993877991494  # 1.5 deg
         omega: 0.075  # rad/s
         velocity: 0.075  # m/s
@@ -62,9 +64,18 @@ train.py:
         aero_scale: [0.9, 1.1]
         fdc_bandwidth_scale: [0.8, 1.0]
         wind_speed: [0.0, 0.5]
-  Aerobat/PitchTrack-v2: *robust
-  Aerobat/GustRejection-v2: *robust
-  Aerobat/AttitudeHold-v2: *robust
+  Aerobat/PitchHold-v2: &robust_wind
+    train_env_kwargs:
+      sensor_noise: *training_noise
+      domain_randomization:
+        mass_scale: [1.0, 1.0]
+        spring_scale: [0.9, 1.1]
+        damper_scale: [0.8, 1.2]
+        aero_scale: [0.9, 1.1]
+        fdc_bandwidth_scale: [0.8, 1.0]
+        wind_speed: [0.0, 0.8]
+  Aerobat/PitchTrack-v2: *robust_wind
+  Aerobat/AttitudeHold-v2: *robust_wind
 
 # PitchHold: the best trial of the Optuna study (trial 5 of pitchhold-200k, docs/agents.md,
 # "Hyperparameter search"), adopted after a 3-seed, 1M-step repeat on the current model beat
