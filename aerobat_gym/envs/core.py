@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
+from aerobat_gym._dispatch import bind
 from aerobat_gym.envs import kernels as K
 from aerobat_gym.envs import launch
 from aerobat_gym.envs.config import TaskConfig, number
@@ -64,6 +66,13 @@ class TaskArrays(NamedTuple):
     info_values: NamedView  # kernels.INFO_VALUES of the last step
     reward_terms: NamedView  # kernels.REWARD_TERMS of the last step
     observation: NamedView  # the task's observation_layout, last step
+
+
+def _picker(slots: tuple[int, ...]) -> operator.itemgetter:
+    """f(values) -> the values[slot] of a list for the slots, in order (picklable)."""
+    if len(slots) == 1:  # itemgetter of one index returns the value, of a slice a list
+        return operator.itemgetter(slice(slots[0], slots[0] + 1))
+    return operator.itemgetter(*slots)
 
 
 class AerobatBatch:
@@ -176,6 +185,12 @@ class AerobatBatch:
             setattr(c, f"obs_{name}", slot)
         self._noise_width = K.NZ.fdc + k
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the bound step is machine code, not data: a copy binds its own at its first step
+        state = self.__dict__.copy()
+        state["_control_step"] = None
+        return state
+
     @property
     def named(self) -> TaskArrays:
         """Named views of the task arrays, as dm_control's ``physics.named.data`` reads:
@@ -220,7 +235,9 @@ class AerobatBatch:
         self._due = np.zeros(n, dtype=np.bool_)
         self._noise = np.zeros((n, self._noise_width))
         self._actions = np.zeros((n, k))
+        self._active = np.zeros(n, dtype=np.bool_)
         self._check_events = True  # look for due gust and reference events at the next step
+        self._control_step = None  # the compiled step bound to these arrays (first step)
         self._info_keys = tuple(
             f.name for f in K.INFO_VALUES.fields
             if f.size == 1 and (self.task.hold_roll or f.name not in K.ROLL_INFO)
@@ -228,6 +245,10 @@ class AerobatBatch:
         self._info_slots = tuple(getattr(K.IV, key) for key in self._info_keys)
         self._term_slots = tuple(getattr(K.RT, t) for t in self.reward_terms)
         self._term_keys = tuple(f"reward_{t}" for t in self.reward_terms)
+        # row_info's pickers of the slots' values
+        self._pick_info = _picker(self._info_slots)
+        self._pick_terms = _picker(self._term_slots)
+        self._status = self.sim.arrays.status  # the simulator's array, never replaced
         texts = list(K.REASONS.texts)
         if self.task.hold_roll:
             texts[K.RC.roll] = "roll_error"
@@ -421,9 +442,15 @@ class AerobatBatch:
         else:
             want = (self.num_refs,) if self.num_robots == 1 else shape
             raise ValueError(f"action must have shape {want}, got {np.shape(actions)}")
-        if active is not None and not active.all():
-            a[~active] = 0.0
-        if not np.isfinite(a).all():
+        if self.num_robots == 1:  # one env: plain Python is faster than numpy's reductions
+            if active is not None and not active[0]:
+                a[0] = 0.0
+            finite = all(map(math.isfinite, a[0].tolist()))
+        else:
+            if active is not None and not active.all():
+                a[~active] = 0.0
+            finite = bool(np.isfinite(a).all())
+        if not finite:
             r, c = np.argwhere(~np.isfinite(a))[0]
             where = f"action[{c}]" if self.num_robots == 1 else f"actions[{r}, {c}]"
             raise ValueError(f"{where} = {a[r, c]} is not finite (NaN or inf)")
@@ -450,13 +477,16 @@ class AerobatBatch:
         if self.task.sensor_noise is not None:
             for i in np.flatnonzero(active):
                 self._noise[i] = rngs[i].standard_normal(self._noise_width)
-        args = (self.sim.arrays, a, active, self._noise, self._ts, self._ti, self._tc,
+        self._active[:] = active
+        args = (self.sim.arrays, a, self._active, self._noise, self._ts, self._ti, self._tc,
                 self.obs_low, self.obs_high, self._obs, self._reward, self._terminated,
                 self._terms, self._info, self._codes, self._due)  # fmt: skip
         if self.sim.parallel:
-            K.control_step_parallel(*args, numba.get_num_threads())
-        else:
-            K.control_step(*args)
+            args += (numba.get_num_threads(),)
+        if self._control_step is None:
+            kernel = K.control_step_parallel if self.sim.parallel else K.control_step
+            self._control_step = bind(kernel, args)  # every argument is the batch's own array
+        self._control_step(*args)
         if self.task.longitudinal:
             self.sim.project_longitudinal()
         self._check_events = bool(self._due.any())
@@ -510,17 +540,16 @@ class AerobatBatch:
     def row_info(self, i: int) -> dict:
         """The info of the last step of row i as plain Python values (what a single env
         returns; the same values as :meth:`info`)."""
-        values = self._info[i].tolist()
-        slots = zip(self._info_keys, self._info_slots, strict=True)
-        info: dict[str, Any] = {key: values[c] for key, c in slots}
+        values = self._pick_info(self._info[i].tolist())
+        info: dict[str, Any] = dict(zip(self._info_keys, values, strict=True))
         info["wind"] = self._info[i, K.IV.wind : K.IV.wind + 3].copy()
-        terms = self._terms[i].tolist()
-        info.update((key, terms[slot]) for key, slot in zip(self._term_keys, self._term_slots,
-                                                            strict=True))  # fmt: skip
-        reason = int(self._codes[i, K.SC.reason])
-        info["action_clipped"] = int(self._codes[i, K.SC.action_clipped])
+        terms = self._pick_terms(self._terms[i].tolist())
+        info.update(zip(self._term_keys, terms, strict=True))
+        codes = self._codes[i].tolist()
+        reason = codes[K.SC.reason]
+        info["action_clipped"] = codes[K.SC.action_clipped]
         info["action_clipped_total"] = int(self._ti[i, K.TI.clipped_total])
-        status = int(self.sim.arrays.status[i])
+        status = int(self._status[i])
         info["status"] = STATUS_REASONS[status]
         info["termination_reason"] = (
             f"diverged: {STATUS_REASONS[status]}" if reason == K.RC.diverged else
