@@ -489,7 +489,8 @@ class AerobatBatch:
         self._control_step(*args)
         if self.task.longitudinal:
             self.sim.project_longitudinal()
-        self._check_events = bool(self._due.any())
+        due = self._due
+        self._check_events = bool(due[0]) if due.shape[0] == 1 else bool(due.any())
         return self._obs, self._reward, self._terminated
 
     def _draw_events(self, active: np.ndarray, rngs) -> None:
