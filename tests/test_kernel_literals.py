@@ -30,6 +30,7 @@ KERNEL_MODULES = (
     "aerobat_gym.physics.linkage",
     "aerobat_gym.physics.readout",
     "aerobat_gym.physics.so3",
+    "aerobat_gym.physics.symmetry",
     "aerobat_gym.envs.kernels",
 )
 

@@ -18,10 +18,81 @@ import pytest
 import aerobat_gym  # noqa: F401  (registers the ids)
 from aerobat_gym.envs.config import DomainRandomization, TaskConfig
 from aerobat_gym.envs.tasks import PRESETS
+from aerobat_gym.physics import Simulator
 from aerobat_gym.physics import integrate as it
 from agents.baseline import BaselinePolicy
 
 SECONDS = 12.0
+#: Per-wing fields: the left wing's half first, then the right's.
+WING_FIELDS = (
+    "wing_angles", "wing_rates", "fdc_lengths", "fdc_rates", "ks_angles", "feather_angles",
+    "feather_rates",
+)  # fmt: skip
+
+
+def _random_states(n: int, seed: int) -> np.ndarray:
+    """(n, STATE_SIZE) states with no symmetry at all: every entry standard normal, R a random
+    rotation (QR of a Gaussian matrix, det +1)."""
+    rng = np.random.default_rng(seed)
+    states = rng.standard_normal((n, it.STATE_SIZE))
+    for st in states:
+        q, r = np.linalg.qr(rng.standard_normal((3, 3)))
+        q = q * np.sign(np.diag(r))
+        q[:, 0] *= np.sign(np.linalg.det(q))
+        it.STATE.named(st).R_world_body = q.ravel()
+    return states
+
+
+def _reference(state: np.ndarray) -> np.ndarray:
+    """One (STATE_SIZE,) state projected as ``project_longitudinal``'s docstring says, in plain
+    numpy: the oracle for the compiled kernel."""
+    out = state.copy()
+    v = it.STATE.named(out)
+    R = state[it.STATE.slice("R_world_body")].reshape(3, 3)
+    s = -1.0 if R[2, 2] < 0.0 else 1.0  # the Euler branch with |roll| <= 90 deg
+    theta = np.arctan2(R[2, 0], s * np.hypot(R[2, 1], R[2, 2]))  # the unfolded pitch
+    c, sn = np.cos(theta), np.sin(theta)
+    v.R_world_body = [c, 0.0, -sn, 0.0, 1.0, 0.0, sn, 0.0, c]  # Ry(-theta)
+    for name in ("position", "velocity", "inflow_velocity", "inflow_mean_force", "inflow_sum"):
+        getattr(v, name)[1] = 0.0
+    v.omega_body[[0, 2]] = 0.0
+    for name in WING_FIELDS:
+        x = getattr(v, name)
+        half = x.size // 2
+        mean = 0.5 * (x[:half] + x[half:])
+        setattr(v, name, np.concatenate([mean, mean]))
+    return out
+
+
+def _mirror(state: np.ndarray) -> np.ndarray:
+    """The mirror image of one state about the world x-z plane: world and body polar vectors
+    get -y, R becomes M R M (M = diag(1, -1, 1)), the axial omega_body gets -x and -z, and the
+    wings swap."""
+    out = state.copy()
+    v = it.STATE.named(out)
+    for name in ("position", "velocity", "inflow_velocity", "inflow_mean_force", "inflow_sum"):
+        getattr(v, name)[1] *= -1.0
+    v.omega_body[[0, 2]] *= -1.0
+    M = np.diag([1.0, -1.0, 1.0])
+    v.R_world_body = (M @ v.R_world_body.reshape(3, 3) @ M).ravel()
+    for name in WING_FIELDS:
+        x = getattr(v, name)
+        half = x.size // 2
+        setattr(v, name, np.concatenate([x[half:], x[:half]]))
+    return out
+
+
+def _sim_with(states: np.ndarray) -> Simulator:
+    """A simulator of len(states) robots holding these states (written through the views of
+    ``Simulator.named``: ``set_robot_states`` accepts physical states only)."""
+    sim = Simulator(num_robots=states.shape[0])
+    named = sim.named.state
+    for f in it.STATE.fields:
+        setattr(
+            named, f.name, states[:, it.STATE.slice(f.name)].reshape(getattr(named, f.name).shape)
+        )
+    assert np.array_equal(sim.get_state(), states)
+    return sim
 
 
 def _fly(longitudinal: bool, seed: int = 500):
@@ -100,6 +171,65 @@ def test_the_projection_removes_lateral_motion_and_keeps_the_longitudinal():
         x = getattr(v, name)
         assert np.array_equal(x[:half], x[half:]), name
     env.close()
+
+
+def test_the_compiled_projection_matches_the_numpy_reference_on_the_rows_given():
+    """Random asymmetric states (R on both Euler branches, R[2, 2] < 0 and > 0): the rows
+    given, as indices or as a mask, match the numpy reference of the docstring to round-off,
+    with the largest change as returned; the other rows keep every bit."""
+    states = _random_states(6, seed=11)
+    r22 = states[:, it.S.R_world_body + 8]
+    assert (r22 < 0).any() and (r22 > 0).any()
+    rows = [4, 1, 2]
+    ref = states.copy()
+    for r in rows:
+        ref[r] = _reference(states[r])
+    want_change = np.max(np.abs(ref - states))
+    assert want_change > 0.1  # asymmetric: the projection moves a lot
+    mask = np.isin(np.arange(6), rows)
+    for given in (rows, np.array(rows, dtype=np.int32), mask):
+        sim = _sim_with(states)
+        change = sim.project_longitudinal(rows=given)
+        got = sim.get_state()
+        np.testing.assert_allclose(got[rows], ref[rows], rtol=1e-15, atol=1e-15)
+        assert np.array_equal(got[~mask], states[~mask])
+        assert change == pytest.approx(want_change, rel=1e-15, abs=1e-15)
+    sim = _sim_with(states)
+    assert sim.project_longitudinal(rows=[]) == 0.0
+    assert np.array_equal(sim.get_state(), states)
+    change = sim.project_longitudinal()  # every row
+    np.testing.assert_allclose(
+        sim.get_state(), [_reference(s) for s in states], rtol=1e-15, atol=1e-15
+    )
+    assert change >= want_change
+
+
+def test_the_projection_is_idempotent_and_its_result_mirror_symmetric():
+    states = _random_states(5, seed=12)
+    sim = _sim_with(states)
+    assert sim.project_longitudinal() > 0.1
+    once = sim.get_state()
+    # a second projection: the pitch of a pure pitch rotation comes back to round-off
+    assert sim.project_longitudinal() < 1e-15
+    np.testing.assert_allclose(sim.get_state(), once, rtol=1e-15, atol=1e-15)
+    for s in once:  # the result is its own mirror image (-0.0 == 0.0)
+        assert np.array_equal(_mirror(s), s)
+    # and the projection sees only the symmetric part: a mirrored start projects bit for bit
+    # to the same state
+    mirrored = _sim_with(np.array([_mirror(s) for s in states]))
+    mirrored.project_longitudinal()
+    assert np.array_equal(mirrored.get_state(), once)
+
+
+@pytest.mark.parametrize(
+    "rows", [[3], [-1], [[0, 1]], [0.0, 1.0], np.ones(2, dtype=bool)], ids=repr
+)
+def test_the_projection_refuses_rows_that_name_no_robot(rows):
+    sim = _sim_with(_random_states(3, seed=13))
+    before = sim.get_state()
+    with pytest.raises(ValueError, match=r"rows|mask"):
+        sim.project_longitudinal(rows=rows)
+    assert np.array_equal(sim.get_state(), before)
 
 
 def test_longitudinal_tasks_draw_no_crosswind_and_refuse_per_wing_actions():

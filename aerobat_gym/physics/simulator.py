@@ -32,6 +32,7 @@ from aerobat_gym.physics.dynamics import MASS_PROPERTIES, pack_mass_properties
 from aerobat_gym.physics.linkage import GEOMETRY, LinkageError, ks_residual, pack_geometry
 from aerobat_gym.physics.readout import batch_energetics
 from aerobat_gym.physics.so3 import pitch_of, roll_of, yaw_of
+from aerobat_gym.physics.symmetry import project_longitudinal
 
 #: Longest simulated time one :meth:`Simulator.step` call accepts, s (a typo such as 1e9 s
 #: would otherwise run for days).
@@ -165,6 +166,7 @@ class Simulator:
         self._lo8 = np.tile(self.fdc_min, 2)
         self._hi8 = np.tile(self.fdc_max, 2)
         self._state = np.zeros((self.num_robots, it.STATE_SIZE))
+        self._all_rows = np.arange(self.num_robots, dtype=np.int64)
         self._refs = np.tile(np.tile(self.fdc_nominal, 2), (self.num_robots, 1))
         self._wind = np.tile(np.array(p.world.wind_world, dtype=float), (self.num_robots, 1))
         self._status = np.zeros(self.num_robots, dtype=np.int64)
@@ -707,38 +709,36 @@ class Simulator:
         (angles, rates, FDC lengths and rates, linkage pose, feathering) to the mean of the
         left and the right's.
 
+        The projection is compiled (:func:`.symmetry.project_longitudinal`).
+
+        Args:
+            rows: (M,) robot indices in [0, N), or an (N,) bool mask; None: every robot.
+
         Returns:
             the largest change made to any state entry (in its own unit): round-off when the
             flight was symmetric, the lateral motion removed otherwise.
         """
-        idx = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
-        s = self._state[idx]
-        before = s.copy()
-        v = it.STATE.named(s)
-        n = s.shape[0]
-        theta = pitch_of(v.R_world_body.reshape(n, 3, 3))
-        c, sn = np.cos(theta), np.sin(theta)
-        R = np.zeros((n, 3, 3))  # Ry(-theta): rotation_from_euler(pitch=theta)
-        R[:, 0, 0] = c
-        R[:, 0, 2] = -sn
-        R[:, 1, 1] = 1.0
-        R[:, 2, 0] = sn
-        R[:, 2, 2] = c
-        v.R_world_body = R.reshape(n, 9)
-        for name in ("position", "velocity", "inflow_velocity", "inflow_mean_force", "inflow_sum"):
-            getattr(v, name)[:, 1] = 0.0
-        omega = v.omega_body
-        omega[:, 0] = 0.0
-        omega[:, 2] = 0.0
-        for name, half in (
-            ("wing_angles", 2), ("wing_rates", 2), ("fdc_lengths", 4), ("fdc_rates", 4),
-            ("ks_angles", 6), ("feather_angles", 2), ("feather_rates", 2),
-        ):  # fmt: skip
-            x = getattr(v, name)
-            mean = 0.5 * (x[:, :half] + x[:, half:])
-            setattr(v, name, np.concatenate([mean, mean], axis=1))
-        self._state[idx] = s
-        return float(np.max(np.abs(s - before), initial=0.0))
+        if rows is None:
+            index = self._all_rows
+        else:
+            index = np.asarray(rows)
+            if index.dtype == np.bool_:
+                if index.shape != (self.num_robots,):
+                    raise ValueError(
+                        f"a rows mask must have shape ({self.num_robots},), got {index.shape}"
+                    )
+                index = np.flatnonzero(index)
+            elif index.ndim != 1 or (index.size and index.dtype.kind not in "iu"):
+                raise ValueError(
+                    f"rows must be a (M,) array of robot indices or a ({self.num_robots},) "
+                    f"bool mask, got {rows!r}"
+                )
+            index = np.ascontiguousarray(index, dtype=np.int64)
+            if index.size and (index.min() < 0 or index.max() >= self.num_robots):
+                raise ValueError(
+                    f"rows must be robot indices in [0, {self.num_robots}), got {index.tolist()}"
+                )
+        return float(project_longitudinal(self._state, index))
 
     def set_motion(
         self, i: int, *, velocity_world=None, rotation=None, omega_body=None, fdc_lengths=None,
