@@ -37,6 +37,7 @@ from aerobat_gym.physics.dynamics import (
     MP,
     NU,
     assemble,
+    assemble_body,
     cholesky_solve,
     energetics,
     pack_mass_properties,
@@ -271,6 +272,49 @@ def test_mass_matrix_symmetric_positive_definite():
 
 
 # 5. the equations against independent derivations
+BODY_ROWS = [0, 1, 2, 7, 8, 9]
+WING_ROWS = [3, 4, 5, 6]
+
+
+@pytest.mark.parametrize(
+    "model", ["paper_2021", "as_built", "body_drag"], ids=["paper", "as-built", "drag"]
+)
+def test_the_body_rows_with_the_wings_prescribed_are_those_of_the_full_system(model):
+    """assemble_body (the rigid coupling's derivative) against the full M u' = f: its Mbb is
+    M's body block and its fb is f_b - M_bw th'' for random wing accelerations, at random
+    moving states with air, wind and moving FDCs. A term left out (a link's bias, the L3c
+    acceleration, the wing's angular acceleration, an aerodynamic moment) fails it."""
+    p = AerobatParams.paper_2021() if model == "paper_2021" else AerobatParams()
+    if model == "body_drag":
+        p = p.replace({"body_drag.cda_y": 2e-3, "body_drag.cda_z": 3e-3})
+    k = Kernels(p)
+    rng = np.random.default_rng(11)
+    wind = np.array([1.0, -0.5, 0.3])
+    for _ in range(20):
+        s = k.random_state(rng)
+        s["lensd"] = rng.normal(scale=0.02, size=(2, 4))
+        s["lensdd"] = rng.normal(scale=2.0, size=(2, 4))
+        thdd = rng.normal(scale=2000.0, size=4)
+        ws = k.ws
+        args = [np.ascontiguousarray(s[key], dtype=float) for key in ("v", "th", "thd")]
+        M = np.empty((NU, NU))
+        f = np.empty(NU)
+        assemble(*args, np.ascontiguousarray(s["R"]), np.ascontiguousarray(s["omega"]),
+                 np.ascontiguousarray(s["ks"]), s["lens"], s["lensd"], s["lensdd"], wind, k.g,
+                 k.mp, k.strips, M, f, ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20],
+                 ws[28])  # fmt: skip
+        Mbb = np.empty((6, 6))
+        fb = np.empty(6)
+        assemble_body(*args, thdd, np.ascontiguousarray(s["R"]),
+                      np.ascontiguousarray(s["omega"]), s["lens"], s["lensd"], s["lensdd"], wind,
+                      k.g, k.mp, k.strips, Mbb, fb, np.empty(NU), ws[3], ws[5], ws[6], ws[7],
+                      ws[20], ws[28])  # fmt: skip
+        want_M = M[np.ix_(BODY_ROWS, BODY_ROWS)]
+        want_f = f[BODY_ROWS] - M[np.ix_(BODY_ROWS, WING_ROWS)] @ thdd
+        np.testing.assert_allclose(Mbb, want_M, rtol=1e-12, atol=1e-12 * np.abs(want_M).max())
+        np.testing.assert_allclose(fb, want_f, rtol=1e-11, atol=1e-11 * np.abs(want_f).max())
+
+
 def test_kinetic_energy_is_half_u_M_u():
     """energetics() sums 1/2 m v.v + 1/2 w.I w link by link from positions and rates; the mass
     matrix is built from the Jacobians. A wrong entry of M shows up here (every symmetric M is

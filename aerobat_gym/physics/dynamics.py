@@ -623,6 +623,158 @@ def assemble(
 
 
 @njit(cache=True)
+def assemble_body(
+    v_world, th, thd, thdd, R, omega, lens, lensd, lensdd, wind_world, g, mp, elements, Mbb, fb,
+    f, ws_links, ws_I, aero_o, Qa, aero_wc, aero_out, inflow_body=None, feather=None, Qf=None,
+):  # fmt: skip
+    """The body rows of M u' = f with the wing motion prescribed (rigid coupling):
+    ``Mbb u_b' = fb``, u_b = (v_world, omega_body), from the same model as :func:`assemble`.
+
+    With the wing angles, rates and accelerations given, the body rows are Newton-Euler for
+    the whole robot: Mbb = [[m I, -R [s]x], [[s]x R^T, J]] with m the total mass, s the first
+    mass moment about the body CoM and J the body's and links' inertia about it (body
+    coordinates), and fb the applied forces less the links' bias accelerations, the wings'
+    angular accelerations included (``fb = f_b - M_bw th''`` of the full system). It needs
+    none of the wing rows, so it costs about half of :func:`assemble`.
+
+    Args:
+        v_world (3,), th (4,), thd (4,), thdd (4,): body-CoM velocity (m/s) and the wing
+            angles, rates and accelerations th_hL, th_rL, th_hR, th_rR (rad, /s, /s^2).
+        R (3, 3), omega (3,): R_world_body and the body rates, rad/s.
+        lens, lensd, lensdd: (2, 4) per wing the FDC lengths (m), rates (m/s) and
+            accelerations (m/s^2); L3c moves the radius' CoM along the humerus.
+        wind_world (3,), g, mp, elements: as :func:`assemble`.
+        Mbb (6, 6), fb (6,): outputs. f (NU,): scratch (the aerodynamic and drag forces on
+            every coordinate). ws_links, ws_I, aero_o, Qa, aero_wc, aero_out, inflow_body,
+            feather, Qf: as :func:`assemble` (Qa receives the aerodynamic generalized forces).
+    """
+    f[:] = 0.0
+    # the loads, as in assemble: aerodynamics on every coordinate, then the body drag
+    Qa[:] = 0.0
+    if Qf is not None:
+        Qf[:] = 0.0
+    if mp[MP.aero_on] != 0.0:
+        _add_aero(v_world, th, thd, R, omega, lens, lensd, wind_world, g, mp, elements, f, ws_I,
+                  Qa, aero_wc, aero_o, aero_out, inflow_body, feather, Qf)  # fmt: skip
+    _add_body_drag(v_world, R, omega, wind_world, mp, f)
+    x0 = g[G.ks_plane_x]
+    grav = mp[MP.gravity]
+    mb = mp[MP.body_mass]
+    gb0 = -grav * R[2, 0]
+    gb1 = -grav * R[2, 1]
+    gb2 = -grav * R[2, 2]
+    # body: its gyroscopic moment (its weight is added in world coordinates at the end)
+    mtot = mb
+    F0 = F1 = F2 = 0.0  # sum of the links' applied-minus-inertial forces, body coordinates
+    s0 = s1 = s2 = 0.0  # first mass moment of the links about the body CoM
+    J00 = mp[MP.body_ixx]
+    J11 = mp[MP.body_iyy]
+    J22 = mp[MP.body_izz]
+    J01 = J02 = J12 = 0.0
+    T0 = -(omega[1] * J22 * omega[2] - omega[2] * J11 * omega[1])
+    T1 = -(omega[2] * J00 * omega[0] - omega[0] * J22 * omega[2])
+    T2 = -(omega[0] * J11 * omega[1] - omega[1] * J00 * omega[0])
+    Ib = ws_I
+    for w in range(2):
+        side = 1.0 if w == 0 else -1.0
+        th_h = th[2 * w]
+        th_r = th[2 * w + 1]
+        w_h = thd[2 * w]
+        w_r = thd[2 * w + 1]
+        a_h = thdd[2 * w]
+        a_r = thdd[2 * w + 1]
+        wing_links(side, th_h, th_r, w_h, w_r, lens[w, 1], lensd[w, 1], lensdd[w, 1], g, mp,
+                   ws_links)  # fmt: skip
+        for link in range(2):  # humerus, then radius
+            if link == 0:
+                m = mp[MP.humerus_mass]
+                _link_inertia_body(mp[MP.humerus_ix], mp[MP.humerus_is], mp[MP.humerus_in],
+                                   side, th_h, Ib)  # fmt: skip
+                wj = w_h
+                aj = a_h
+            else:
+                m = mp[MP.radius_mass]
+                _link_inertia_body(mp[MP.radius_ix], mp[MP.radius_is], mp[MP.radius_in], side,
+                                   th_r, Ib)  # fmt: skip
+                wj = w_r
+                aj = a_r
+            L = ws_links[link]
+            rx = x0
+            ry = side * L[0]
+            rz = L[1]
+            rdy = side * L[6]
+            rdz = L[7]
+            # CoM acceleration relative to the body, body coordinates: the velocity-quadratic
+            # part and the wings' angular accelerations (L3c'' is in them through the KS)
+            by = side * L[8] + side * L[2] * a_h + side * L[4] * a_r
+            bz = L[9] + L[3] * a_h + L[5] * a_r
+            wxr0 = omega[1] * rz - omega[2] * ry
+            wxr1 = omega[2] * rx - omega[0] * rz
+            wxr2 = omega[0] * ry - omega[1] * rx
+            ab0 = omega[1] * wxr2 - omega[2] * wxr1 + 2.0 * (omega[1] * rdz - omega[2] * rdy)
+            ab1 = omega[2] * wxr0 - omega[0] * wxr2 + 2.0 * (-omega[0] * rdz) + by
+            ab2 = omega[0] * wxr1 - omega[1] * wxr0 + 2.0 * (omega[0] * rdy) + bz
+            Fl0 = m * (gb0 - ab0)
+            Fl1 = m * (gb1 - ab1)
+            Fl2 = m * (gb2 - ab2)
+            F0 += Fl0
+            F1 += Fl1
+            F2 += Fl2
+            # moment of the link's force about the body CoM: r x F
+            T0 += ry * Fl2 - rz * Fl1
+            T1 += rz * Fl0 - rx * Fl2
+            T2 += rx * Fl1 - ry * Fl0
+            # the link's rotation: omega + s e_x wj, angular acceleration s e_x aj plus the
+            # bias omega x (s e_x wj) = s wj (0, w2, -w1)
+            wi0 = omega[0] + side * wj
+            wi1 = omega[1]
+            wi2 = omega[2]
+            al0 = side * aj
+            al1 = side * wj * omega[2]
+            al2 = -side * wj * omega[1]
+            Iw0 = Ib[0, 0] * wi0 + Ib[0, 1] * wi1 + Ib[0, 2] * wi2
+            Iw1 = Ib[1, 0] * wi0 + Ib[1, 1] * wi1 + Ib[1, 2] * wi2
+            Iw2 = Ib[2, 0] * wi0 + Ib[2, 1] * wi1 + Ib[2, 2] * wi2
+            T0 -= Ib[0, 0] * al0 + Ib[0, 1] * al1 + Ib[0, 2] * al2 + (wi1 * Iw2 - wi2 * Iw1)
+            T1 -= Ib[1, 0] * al0 + Ib[1, 1] * al1 + Ib[1, 2] * al2 + (wi2 * Iw0 - wi0 * Iw2)
+            T2 -= Ib[2, 0] * al0 + Ib[2, 1] * al1 + Ib[2, 2] * al2 + (wi0 * Iw1 - wi1 * Iw0)
+            # mass properties about the body CoM: m, m r, m (|r|^2 I - r r^T) + I_link
+            mtot += m
+            s0 += m * rx
+            s1 += m * ry
+            s2 += m * rz
+            J00 += m * (ry * ry + rz * rz) + Ib[0, 0]
+            J11 += m * (rx * rx + rz * rz) + Ib[1, 1]
+            J22 += m * (rx * rx + ry * ry) + Ib[2, 2]
+            J01 += -m * rx * ry + Ib[0, 1]
+            J02 += -m * rx * rz + Ib[0, 2]
+            J12 += -m * ry * rz + Ib[1, 2]
+    # Mbb: [[m I, -R [s]x], [[s]x R^T, J]]; -R [s]x = R [[0, s2, -s1], [-s2, 0, s0], [s1, -s0, 0]]
+    for i in range(3):
+        for j in range(3):
+            Mbb[i, j] = mtot if i == j else 0.0
+        c0 = -R[i, 1] * s2 + R[i, 2] * s1
+        c1 = R[i, 0] * s2 - R[i, 2] * s0
+        c2 = -R[i, 0] * s1 + R[i, 1] * s0
+        Mbb[i, 3] = Mbb[3, i] = c0
+        Mbb[i, 4] = Mbb[4, i] = c1
+        Mbb[i, 5] = Mbb[5, i] = c2
+    Mbb[3, 3] = J00
+    Mbb[4, 4] = J11
+    Mbb[5, 5] = J22
+    Mbb[3, 4] = Mbb[4, 3] = J01
+    Mbb[3, 5] = Mbb[5, 3] = J02
+    Mbb[4, 5] = Mbb[5, 4] = J12
+    # fb: the forces in world coordinates (v rows), the moments in body coordinates
+    for i in range(3):
+        fb[i] = f[i] + R[i, 0] * F0 + R[i, 1] * F1 + R[i, 2] * F2
+    fb[2] -= mb * grav
+    fb[3] = f[7] + T0
+    fb[4] = f[8] + T1
+    fb[5] = f[9] + T2
+
+
+@njit(cache=True)
 def energetics(p_world, v_world, th, thd, R, omega, ks, lens, lensd, g, mp, out, links, Ib):
     """Momenta and energies of the massed system, written to out (8,).
 

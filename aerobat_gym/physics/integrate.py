@@ -47,7 +47,14 @@ from numba import njit, prange
 from aerobat_gym.layout import XYZ, Codes, Layout
 from aerobat_gym.params import FDC_NAMES
 from aerobat_gym.physics.aero import AERO_WC_SIZE, AO_ROWS, AO_SIZE, EL_COUNT
-from aerobat_gym.physics.dynamics import MP, MP_SIZE, NU, assemble, cholesky_solve
+from aerobat_gym.physics.dynamics import (
+    MP,
+    MP_SIZE,
+    NU,
+    assemble,
+    assemble_body,
+    cholesky_solve,
+)
 from aerobat_gym.physics.linkage import ks_solve_step
 from aerobat_gym.physics.so3 import dexpinv_right, exp_so3, matmul3, reorthonormalize
 
@@ -438,6 +445,7 @@ def make_workspace():
         np.zeros((1, EL_COUNT + 1)),  # 26 element table stand-in (aerodynamics off)
         np.empty((2, 4)),  # 27 FDC lengths per wing (initial state)
         np.empty((2, AO_ROWS, 0)),  # 28 per-element aero loads: not kept
+        np.empty(4),  # 29 wing accelerations (rigid)
     )
 
 
@@ -557,31 +565,25 @@ def derivative_rigid(yb, R, ks, lens, lensd, lensdd, wind, g, mp, elements, ws, 
                      inflow_body=None, feather=None, Qf=None):  # fmt: skip
     """dyb (9,) = d/dt of yb = (p, v, omega) with the wings on the KS (rigid coupling).
 
-    The wing angles, rates and accelerations are the KS's (``ks`` (2, 6)); the body rows of
-    M u' = f give M_bb u_b' = f_b - M_bw th''. Returns False if M_bb is not positive definite."""
+    The wing angles, rates and accelerations are the KS's (``ks`` (2, 6)): the body rows of
+    M u' = f, M_bb u_b' = f_b - M_bw th'' (:func:`~aerobat_gym.physics.dynamics.assemble_body`).
+    Returns False if M_bb is not positive definite."""
     th = ws[15]
     thd = ws[16]
+    thdd = ws[29]
     for w in range(2):
         th[2 * w] = ks[w, 0]
         th[2 * w + 1] = ks[w, 1]
         thd[2 * w] = ks[w, 2]
         thd[2 * w + 1] = ks[w, 3]
-    M = ws[0]
-    f = ws[1]
-    assemble(yb[3:6], th, thd, R, yb[6:9], ks, lens, lensd, lensdd, wind, g, mp, elements, M, f,
-             ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20], ws[28], inflow_body, feather,
-             Qf)  # fmt: skip
+        thdd[2 * w] = ks[w, 4]
+        thdd[2 * w + 1] = ks[w, 5]
     Mbb = ws[17]
     rhs = ws[18]
     ub = ws[19]
-    for a in range(6):
-        ia = a if a < 3 else a + 4
-        acc = f[ia]
-        for w in range(2):
-            acc -= M[ia, 3 + 2 * w] * ks[w, 4] + M[ia, 4 + 2 * w] * ks[w, 5]
-        rhs[a] = acc
-        for b in range(6):
-            Mbb[a, b] = M[ia, b if b < 3 else b + 4]
+    assemble_body(yb[3:6], th, thd, thdd, R, yb[6:9], lens, lensd, lensdd, wind, g, mp,
+                  elements, Mbb, rhs, ws[1], ws[3], ws[5], ws[6], ws[7], ws[20], ws[28],
+                  inflow_body, feather, Qf)  # fmt: skip
     if not cholesky_solve(Mbb, rhs, ub):
         return False
     for i in range(3):
