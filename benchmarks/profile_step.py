@@ -10,10 +10,10 @@ load on the machine changes the figures less):
 
 * the rigid RKMK4 step (:func:`~aerobat_gym.physics.integrate.rk_step`), chained;
 * its parts: four derivative evaluations (:func:`~aerobat_gym.physics.integrate.derivative_rigid`:
-  the mass matrix and right-hand side (``assemble``, aerodynamics off), the aerodynamics of both
-  wings (``aero_wing``, 2 x 32 elements) and the 6 x 6 Cholesky solve), two KS solves
-  (position, velocity and acceleration level, ``solve_ks``), and the rest (the crank and FDC
-  loops, the SO(3) updates, the health checks);
+  the body rows of the mass matrix and right-hand side (``assemble_body``, aerodynamics off),
+  the aerodynamics of both wings (``aero_wing``, 2 x 32 elements) and the 6 x 6 Cholesky
+  solve), two KS solves (position, velocity and acceleration level, ``solve_ks``), and the rest
+  (the crank and FDC loops, the SO(3) updates, the health checks);
 * the Python side: ``Simulator.step`` for one physics step, less the compiled step, and the env's
   compiled control step with its physics taken out (dispatch, observation, reward, info values).
 
@@ -36,7 +36,7 @@ import aerobat_gym  # noqa: F401  (first: OpenMP's wait policy)
 from aerobat_gym.envs import kernels as K
 from aerobat_gym.physics import Simulator, aero
 from aerobat_gym.physics import integrate as it
-from aerobat_gym.physics.dynamics import MP, assemble, cholesky_solve
+from aerobat_gym.physics.dynamics import MP, assemble_body, cholesky_solve
 
 
 @njit(cache=False)
@@ -98,12 +98,13 @@ def loop_assemble(n, st, ref, wind, kin, lo, hi, g, mp, el):
     y0, R0, lens, lensd, lensdd, ks = sc[0], sc[6], sc[15], sc[16], sc[17], sc[18]
     th = np.array([ks[0, 0], ks[0, 1], ks[1, 0], ks[1, 1]])
     thd = np.array([ks[0, 2], ks[0, 3], ks[1, 2], ks[1, 3]])
+    thdd = np.array([ks[0, 4], ks[0, 5], ks[1, 4], ks[1, 5]])
     acc = 0.0
     for _ in range(n):
-        assemble(y0[3:6], th, thd, R0, y0[6:9], ks, lens, lensd, lensdd, wind, g, mp, el,
-                 ws[0], ws[1], ws[3], ws[4], ws[5], ws[6], ws[7], ws[8], ws[20],
-                 ws[28])  # fmt: skip
-        acc += ws[0][0, 0]
+        assemble_body(y0[3:6], th, thd, thdd, R0, y0[6:9], lens, lensd, lensdd, wind, g, mp, el,
+                      ws[17], ws[18], ws[1], ws[3], ws[5], ws[6], ws[7], ws[20],
+                      ws[28])  # fmt: skip
+        acc += ws[17][0, 0]
     return acc
 
 
@@ -264,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("rigid RKMK4 step (chained)", step, 1),
         ("  4 x derivative (body rows of M u' = f, its solve)", deriv, 4),
-        ("      assemble: mass matrix and right-hand side, aero off", asm, 4),
+        ("      assemble_body: body rows of M and f, aero off", asm, 4),
         ("      aerodynamics, both wings (aero_wing x 2)", aer, 4),
         ("      Cholesky solve 6 x 6", chol, 4),
         ("  2 x KS solve (Newton + velocity + acceleration level)", ks, 2),
