@@ -171,6 +171,11 @@ class Simulator:
         self._wind = np.tile(np.array(p.world.wind_world, dtype=float), (self.num_robots, 1))
         self._status = np.zeros(self.num_robots, dtype=np.int64)
         self._ks_cache = initial.make_cache()
+        # the arrays above are allocated once and only ever written in place
+        self._arrays = KernelArrays(
+            self._state, self._refs, self._wind, self._kin, self._lo8, self._hi8, self._g,
+            self._mp, self._aero_el, self._status,
+        )  # fmt: skip
         self.time = 0.0
         self._steps = 0
         self.reset()
@@ -196,10 +201,7 @@ class Simulator:
     @property
     def arrays(self) -> KernelArrays:
         """The arrays of the batch, for compiled callers (see :class:`KernelArrays`)."""
-        return KernelArrays(
-            self._state, self._refs, self._wind, self._kin, self._lo8, self._hi8, self._g,
-            self._mp, self._aero_el, self._status,
-        )  # fmt: skip
+        return self._arrays
 
     # setup
     @staticmethod
