@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numba
@@ -237,7 +238,8 @@ class AerobatBatch:
         self._actions = np.zeros((n, k))
         self._active = np.zeros(n, dtype=np.bool_)
         self._check_events = True  # look for due gust and reference events at the next step
-        self._control_step = None  # the compiled step bound to these arrays (first step)
+        #: the compiled step bound to these arrays' types (at the first step)
+        self._control_step: Callable[..., Any] | None = None
         self._info_keys = tuple(
             f.name for f in K.INFO_VALUES.fields
             if f.size == 1 and (self.task.hold_roll or f.name not in K.ROLL_INFO)
@@ -478,15 +480,18 @@ class AerobatBatch:
             for i in np.flatnonzero(active):
                 self._noise[i] = rngs[i].standard_normal(self._noise_width)
         self._active[:] = active
-        args = (self.sim.arrays, a, self._active, self._noise, self._ts, self._ti, self._tc,
-                self.obs_low, self.obs_high, self._obs, self._reward, self._terminated,
-                self._terms, self._info, self._codes, self._due)  # fmt: skip
+        args: tuple[Any, ...] = (
+            self.sim.arrays, a, self._active, self._noise, self._ts, self._ti, self._tc,
+            self.obs_low, self.obs_high, self._obs, self._reward, self._terminated, self._terms,
+            self._info, self._codes, self._due,
+        )  # fmt: skip
         if self.sim.parallel:
             args += (numba.get_num_threads(),)
-        if self._control_step is None:
+        step = self._control_step
+        if step is None:
             kernel = K.control_step_parallel if self.sim.parallel else K.control_step
-            self._control_step = bind(kernel, args)  # every argument is the batch's own array
-        self._control_step(*args)
+            step = self._control_step = bind(kernel, args)  # the batch's own arrays only
+        step(*args)
         if self.task.longitudinal:
             self.sim.project_longitudinal()
         due = self._due
