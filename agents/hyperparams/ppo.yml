@@ -47,8 +47,10 @@ train.py:
   # SensorNoise() (evaluated at 1x), masses nominal (evaluated x U(0.9, 1.1)), FDC bandwidth
   # x U(0.8, 1) (evaluated x 0.7), a mean wind (evaluated at 1 m/s); springs, dampers and
   # aerodynamic coefficients as DomainRandomization's defaults (docs/agents_v2.md).
-  # GustRejection-v2 trains in winds of U(0, 0.5) m/s and passes the 1 m/s condition; the
-  # other three failed it from that range and train in U(0, 0.8) m/s
+  # The mean wind is U(0, 0.5) m/s except on PitchHold-v2, U(0, 0.8): trained at 0.5 it
+  # failed the 1 m/s condition, and at 0.8 it passes every condition. PitchTrack-v2 and
+  # AttitudeHold-v2 trained at 0.8 came out worse on the nominal robot and kept 0.5
+  # (docs/agents_v2.md, "A stronger training wind")
   Aerobat/GustRejection-v2:
     train_env_kwargs: &robust
       sensor_noise: &training_noise
@@ -64,7 +66,7 @@ train.py:
         aero_scale: [0.9, 1.1]
         fdc_bandwidth_scale: [0.8, 1.0]
         wind_speed: [0.0, 0.5]
-  Aerobat/PitchHold-v2: &robust_wind
+  Aerobat/PitchHold-v2:
     train_env_kwargs:
       sensor_noise: *training_noise
       domain_randomization:
@@ -74,8 +76,10 @@ train.py:
         aero_scale: [0.9, 1.1]
         fdc_bandwidth_scale: [0.8, 1.0]
         wind_speed: [0.0, 0.8]
-  Aerobat/PitchTrack-v2: *robust_wind
-  Aerobat/AttitudeHold-v2: *robust_wind
+  Aerobat/PitchTrack-v2:
+    train_env_kwargs: *robust
+  Aerobat/AttitudeHold-v2:
+    train_env_kwargs: *robust
 
 # PitchHold: the best trial of the Optuna study (trial 5 of pitchhold-200k, docs/agents.md,
 # "Hyperparameter search"), adopted after a 3-seed, 1M-step repeat on the current model beat

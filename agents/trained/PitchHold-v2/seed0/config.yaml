@@ -30,7 +30,7 @@ hyperparams:
       - 1.0
       wind_speed:
       - 0.0
-      - 0.5
+      - 0.8
   policy: MlpPolicy
   n_envs: 16
   n_timesteps: 600000
