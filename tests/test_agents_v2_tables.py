@@ -26,6 +26,8 @@ def _tool_output() -> str:
                     "--data", str(ROOT / "docs/data/agents/v2"),
                     "--clean", str(ROOT / "docs/data/agents/v2-clean"),
                     "--agents", str(ROOT / "agents/trained"),
+                    "--winds", str(ROOT / "docs/data/agents/v2-wind05"),
+                    str(ROOT / "docs/data/agents/v2-wind08"),
                 ]
             )
             == 0
@@ -36,7 +38,8 @@ def _tool_output() -> str:
 def test_every_table_of_the_page_is_the_tools() -> None:
     out = _tool_output()
     tables = [t.strip() for t in out.split("\n\n") if t.lstrip().startswith("|")]
-    assert len(tables) == 4, out  # training, held-out seeds, held-out physics, side by side
+    # training, held-out seeds, held-out physics, clean against noisy sensors, training winds
+    assert len(tables) == 5, out
     page = PAGE.read_text(encoding="utf-8")
     for table in tables:
         assert table in page, f"docs/agents_v2.md lacks this table, as the tool prints it:\n{table}"

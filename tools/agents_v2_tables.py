@@ -2,16 +2,17 @@
 
 Usage (from the repo root)::
 
-    python tools/agents_v2_tables.py [--data DIR] [--clean DIR]
+    python tools/agents_v2_tables.py [--data DIR] [--clean DIR] [--winds DIR ...]
 
-(defaults: docs/data/agents/v2 and docs/data/agents/v2-clean). Reads each task's
-held-out-physics evaluation (``<data>/eval-<task>/robustness.json`` and its
-``nominal/report.json``, written by ``evaluate.py --shipped --env Aerobat/<Task>-v2 --physics
-all``) and prints, as Markdown: the training table (from the run files of ``agents/trained``
-and ``<data>/curves_<Task>.json``), the held-out-seed table (whole-episode and settled-window RMSE
-with intervals, survival, verdict), the held-out-physics table (baseline / PPO settled RMSE
-IQM and PPO's change per condition), and, where ``--clean`` holds the same evaluation of the
-clean-sensor agents, the two trainings side by side.
+(defaults: docs/data/agents/v2, docs/data/agents/v2-clean, and docs/data/agents/v2-wind05 and
+v2-wind08). Reads each task's held-out-physics evaluation (``<data>/eval-<task>/robustness.json``
+and its ``nominal/report.json``, written by ``evaluate.py --shipped --env Aerobat/<Task>-v2
+--physics all``) and prints, as Markdown: the training table (from the run files of
+``agents/trained`` and ``<data>/curves_<Task>.json``), the held-out-seed table (whole-episode
+and settled-window RMSE with intervals, survival, verdict), the held-out-physics table
+(baseline / PPO settled RMSE IQM and PPO's change per condition), where ``--clean`` holds the
+same evaluation of the clean-sensor agents, the two trainings side by side, and, for the tasks
+that ``--winds`` holds evaluations of in other training winds, each wind's held-out physics.
 """
 
 from __future__ import annotations
@@ -128,6 +129,47 @@ def side_by_side(root: Path, clean: Path) -> list[str]:
     return lines
 
 
+def _training_wind(rob: dict) -> str:
+    """The mean-wind range the runs of a robustness.json task entry trained in, "lo-hi m/s"."""
+    winds = {
+        tuple(kw.get("domain_randomization", {}).get("wind_speed", (0.0, 0.0)))
+        for kw in rob["ppo_trained_on"].values()
+    }
+    if len(winds) != 1:
+        raise ValueError(f"the runs trained in different winds: {sorted(winds)}")
+    lo, hi = winds.pop()
+    return f"U({lo:g}, {hi:g}) m/s"
+
+
+def training_winds(roots: list[Path]) -> list[str]:
+    """Per task evaluated in more than one training wind (the eval folders under ``roots``):
+    PPO's settled RMSE IQM and change per condition for each wind, and the verdict."""
+    lines = [
+        "| task | training wind | " + " | ".join(CONDITION_WORDS.values()) + " | target |",
+        "|---|---|" + "---|" * len(CONDITION_WORDS) + "---|",
+    ]
+    for task in TASKS:
+        env_id = f"Aerobat/{task}-v2"
+        found = [f for f in (_find(root, task) for root in roots) if f is not None]
+        entries = [json.loads((f / "robustness.json").read_text())["tasks"][env_id] for f in found]
+        by_wind = {_training_wind(e): e for e in entries}
+        if len(by_wind) < 2:
+            continue
+        for wind, e in sorted(by_wind.items()):
+            cells = []
+            for cond in CONDITION_WORDS:
+                c = e["conditions"][cond]
+                cell = f"{c['ppo']['rmse']['value']:.2f} ({100 * c['change']:+.0f} %)"
+                survival = c["ppo"]["survival"]["value"]
+                if survival < 1.0:
+                    cell += f", survives {100 * survival:.0f} %"
+                cells.append(cell)
+            v = e["verdict"]
+            verdict = v["status"] + (f" ({', '.join(v['failing'])})" if v["failing"] else "")
+            lines.append(f"| {task}-v2 | {wind} | " + " | ".join(cells) + f" | {verdict} |")
+    return lines
+
+
 def training(agents: Path, data: Path) -> list[str]:
     """Per task: steps per seed, wall time per seed, steps/s, best training evaluation per
     seed (run files of ``agents/trained/<Task>-v2``) and steps to plateau (``curves_*.json``)."""
@@ -167,6 +209,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=Path("docs/data/agents/v2"))
     ap.add_argument("--clean", type=Path, default=Path("docs/data/agents/v2-clean"))
     ap.add_argument("--agents", type=Path, default=Path("agents/trained"))
+    ap.add_argument(
+        "--winds", type=Path, nargs="*",
+        default=[Path("docs/data/agents/v2-wind05"), Path("docs/data/agents/v2-wind08")],
+        help="folders of evaluations of agents trained in other winds than the shipped ones",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     print("Training:\n")
     print("\n".join(training(args.agents, args.data)))
@@ -177,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.clean.is_dir():
         print("\nClean-sensor training against noise + randomization (settled RMSE IQM, deg):\n")
         print("\n".join(side_by_side(args.data, args.clean)))
+    winds = [args.data, *(w for w in args.winds if w.is_dir())]
+    if len(winds) > 1:
+        print("\nTraining winds (PPO's settled RMSE IQM, deg, and change against the baseline):\n")
+        print("\n".join(training_winds(winds)))
     return 0
 
 
