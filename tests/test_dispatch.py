@@ -1,4 +1,5 @@
-"""The bound compiled step (:func:`aerobat_gym._dispatch.bind`) is the dispatcher's step."""
+"""The bound compiled step and observation (:func:`aerobat_gym._dispatch.bind`) are the
+dispatcher's."""
 
 from __future__ import annotations
 
@@ -27,11 +28,12 @@ def test_the_bound_step_equals_the_dispatched_step_bit_for_bit(parallel: bool) -
         for _ in range(2)
     ]
     rngs = [[np.random.default_rng(7 + i) for i in range(n)] for _ in range(2)]
-    for b, r in zip(batches, rngs, strict=True):
-        b.reset_rows(np.arange(n), r)
     bound, direct = batches
-    # the direct batch calls the numba dispatcher itself, which finds the types at every call
+    # the direct batch calls the numba dispatchers themselves, which find the types every call
     direct._control_step = K.control_step_parallel if parallel else K.control_step
+    direct._observe_rows = K.observe_rows
+    starts = [b.reset_rows(np.arange(n), r) for b, r in zip(batches, rngs, strict=True)]
+    np.testing.assert_array_equal(starts[0][0], starts[1][0])  # the reset's observations
     actions = np.random.default_rng(0).uniform(-1, 1, (30, n, bound.num_refs))
     active = np.ones(n, dtype=bool)
     for a in actions:
@@ -40,7 +42,8 @@ def test_the_bound_step_equals_the_dispatched_step_bit_for_bit(parallel: bool) -
         for name in ("_obs", "_reward", "_terminated", "_terms", "_info", "_codes", "_ts"):
             np.testing.assert_array_equal(getattr(bound, name), getattr(direct, name), name)
         np.testing.assert_array_equal(bound.sim.arrays.state, direct.sim.arrays.state)
-    assert bound._control_step is not direct._control_step  # the bound path was taken
+    assert bound._control_step is not direct._control_step  # the bound paths were taken
+    assert bound._observe_rows is not direct._observe_rows
 
 
 def test_bind_compiles_for_the_arguments_types() -> None:

@@ -187,9 +187,9 @@ class AerobatBatch:
         self._noise_width = K.NZ.fdc + k
 
     def __getstate__(self) -> dict[str, Any]:
-        # the bound step is machine code, not data: a copy binds its own at its first step
+        # the bound kernels are machine code, not data: a copy binds its own at first use
         state = self.__dict__.copy()
-        state["_control_step"] = None
+        state["_control_step"] = state["_observe_rows"] = None
         return state
 
     @property
@@ -238,8 +238,15 @@ class AerobatBatch:
         self._actions = np.zeros((n, k))
         self._active = np.zeros(n, dtype=np.bool_)
         self._check_events = True  # look for due gust and reference events at the next step
-        #: the compiled step bound to these arrays' types (at the first step)
+        #: the compiled step and observation bound to these arrays' types (at their first use)
         self._control_step: Callable[..., Any] | None = None
+        self._observe_rows: Callable[..., Any] | None = None
+        # the factors of a start's nine uniform draws: the lateral ones off on a longitudinal
+        # task (it flies in the plane of symmetry)
+        ini = self.task.initial
+        self._start_mask = (
+            dataclasses.replace(ini, lateral=False) if self.task.longitudinal else ini
+        ).lateral_mask()
         self._info_keys = tuple(
             f.name for f in K.INFO_VALUES.fields
             if f.size == 1 and (self.task.hold_roll or f.name not in K.ROLL_INFO)
@@ -292,7 +299,7 @@ class AerobatBatch:
         if dr is not None:
             dr_info = {f"dr_{key}": np.empty(m) for key in DR_KEYS}
         ini = task.initial
-        lateral_off = dataclasses.replace(ini, lateral=False).lateral_mask()
+        mask = self._start_mask
         ts = K.TASK_STATE.named(self._ts)
         init = np.empty((m, 12))  # roll, pitch, yaw, crank, omega (3), velocity (3), unused
         picks = np.zeros(m, dtype=np.int64)  # a flight start's launch rows and draws
@@ -323,7 +330,6 @@ class AerobatBatch:
                 ts.gust_start[i] = rng.uniform(*task.gusts.gap)
                 self._draw_gust_shape(int(i), rng)
             # 3. initial state
-            mask = lateral_off if task.longitudinal else ini.lateral_mask()
             if self.launch_table is not None:
                 picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
                 launch_u[j] = rng.uniform(-1.0, 1.0, size=9) * mask
@@ -366,8 +372,12 @@ class AerobatBatch:
                 noise[j] = rngs[j].standard_normal(self._noise_width)
         obs = np.empty((m, self.observation.size), dtype=np.float32)
         values = K.INFO_VALUES.zeros(m)
-        K.observe_rows(self.sim.arrays, rows, noisy, noise, self._ts, self._ti, self._tc,
-                       self.obs_low, self.obs_high, obs, values)  # fmt: skip
+        args = (self.sim.arrays, np.ascontiguousarray(rows), noisy, noise, self._ts, self._ti,
+                self._tc, self.obs_low, self.obs_high, obs, values)  # fmt: skip
+        observe = self._observe_rows
+        if observe is None:
+            observe = self._observe_rows = bind(K.observe_rows, args)  # own arrays, fixed types
+        observe(*args)
         info = self._state_info(values)
         info.update(dr_info)
         if self.launch_table is not None:
