@@ -300,11 +300,14 @@ class AerobatBatch:
             dr_info = {f"dr_{key}": np.empty(m) for key in DR_KEYS}
         ini = task.initial
         mask = self._start_mask
-        ts = K.TASK_STATE.named(self._ts)
         init = np.empty((m, 12))  # roll, pitch, yaw, crank, omega (3), velocity (3), unused
         picks = np.zeros(m, dtype=np.int64)  # a flight start's launch rows and draws
         launch_u = np.zeros((m, 9))
+        TS, TI = K.TS, K.TI
         for j, (i, rng) in enumerate(zip(rows, rngs, strict=True)):
+            # robot i's task state, by the offsets of K.TASK_STATE: one view per row (a named
+            # field view per write cost half a microsecond each, a tenth of a reset)
+            row = self._ts[i]
             # 1. domain randomization
             if dr is not None:
                 draws = self._draw_params(rng, dr)
@@ -314,55 +317,56 @@ class AerobatBatch:
                 direction = [math.cos(heading), math.sin(heading), 0.0]
                 if task.longitudinal:  # head or tail wind only (the same draw, folded)
                     direction = [1.0 if abs(heading) < 0.5 * math.pi else -1.0, 0.0, 0.0]
-                ts.mean_wind[i] = draws["wind_speed"] * np.array(direction)
+                row[TS.mean_wind : TS.mean_wind + 3] = draws["wind_speed"] * np.array(direction)
                 self.sim.set_robot_params(int(i), self._params_from(draws))
             # 2. reference and gust schedules
             if fixed_ref is not None:
-                ts.pitch_ref[i] = fixed_ref
+                row[TS.pitch_ref] = fixed_ref
             elif task.reference_steps is not None:
-                ts.pitch_ref[i] = rng.uniform(*self.pitch_ref_range)
+                row[TS.pitch_ref] = rng.uniform(*self.pitch_ref_range)
             else:
-                ts.pitch_ref[i] = self.pitch_ref_default
-            ts.roll_ref[i] = task.roll_ref
+                row[TS.pitch_ref] = self.pitch_ref_default
+            row[TS.roll_ref] = task.roll_ref
             if task.reference_steps is not None:
-                ts.next_ref_time[i] = rng.uniform(*task.reference_steps.hold)
+                row[TS.next_ref_time] = rng.uniform(*task.reference_steps.hold)
             if task.gusts is not None:
-                ts.gust_start[i] = rng.uniform(*task.gusts.gap)
+                row[TS.gust_start] = rng.uniform(*task.gusts.gap)
                 self._draw_gust_shape(int(i), rng)
             # 3. initial state
             if self.launch_table is not None:
-                picks[j] = launch.draw_row(self.launch_table, ts.pitch_ref[i], rng)
+                picks[j] = launch.draw_row(self.launch_table, row[TS.pitch_ref], rng)
                 launch_u[j] = rng.uniform(-1.0, 1.0, size=9) * mask
                 continue
             u = rng.uniform(-1.0, 1.0, size=9) * mask
             crank = rng.uniform(-math.pi, math.pi) if ini.crank_phase else -0.5 * math.pi
-            init[j, 0] = ts.roll_ref[i] + ini.roll * u[1]
-            init[j, 1] = ts.pitch_ref[i] + ini.pitch * u[0]
+            init[j, 0] = row[TS.roll_ref] + ini.roll * u[1]
+            init[j, 1] = row[TS.pitch_ref] + ini.pitch * u[0]
             init[j, 2] = ini.yaw * u[2]
             init[j, 3] = crank
             init[j, 4:7] = ini.omega * u[3:6]
             init[j, 7:10] = ini.velocity * u[6:9]
         k = self.num_refs
+        action = slice(TS.prev_action, TS.prev_action + k)
+        refs = slice(TS.refs, TS.refs + k)
         if self.launch_table is not None:
             states, held = launch.flight_states(
-                self.launch_table, picks, launch_u, ini, ts.roll_ref[rows], self.params
+                self.launch_table, picks, launch_u, ini, self._ts[rows, TS.roll_ref], self.params
             )
             held = held[:, :k]
             self.sim.set_robot_states(rows, states, fdc_references=held)
-            ts.prev_action[rows, :k] = np.clip((held - self._mid) / self._half_span, -1.0, 1.0)
-            ts.refs[rows, :k] = held
+            self._ts[rows, action] = np.clip((held - self._mid) / self._half_span, -1.0, 1.0)
+            self._ts[rows, refs] = held
         else:
             self.sim.reset_robots(
                 rows, roll=init[:, 0], pitch=init[:, 1], yaw=init[:, 2], crank_angle=init[:, 3],
                 omega_body=init[:, 4:7], velocity_world=init[:, 7:10],
                 fdc_lengths=np.broadcast_to(self.initial_fdc, (m, self.num_refs)),
             )  # fmt: skip
-            ts.prev_action[rows, :k] = self.initial_action
-            ts.refs[rows, :k] = self.initial_fdc
-        counters = K.TASK_COUNTERS.named(self._ti)
-        counters.steps[rows] = 0
-        counters.clipped_total[rows] = 0
-        ts.wind[rows] = ts.mean_wind[rows]
+            self._ts[rows, action] = self.initial_action
+            self._ts[rows, refs] = self.initial_fdc
+        self._ti[rows, TI.steps] = 0
+        self._ti[rows, TI.clipped_total] = 0
+        self._ts[rows, TS.wind : TS.wind + 3] = self._ts[rows, TS.mean_wind : TS.mean_wind + 3]
         self._check_events = True
         # 4. observation noise
         noisy = task.sensor_noise is not None
