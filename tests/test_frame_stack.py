@@ -350,15 +350,25 @@ def test_a_study_over_frame_stack_trains_each_trial_with_its_stack(tmp_path):
     assert load_hyperparams(ENV_ID, folder / "best_hyperparams.yml")["frame_stack"] in seen
 
 
-def test_the_memory_comparison_file_differs_from_the_shipped_blocks_only_in_the_stack() -> None:
-    """agents/hyperparams/ppo_memory.yml is ppo.yml's PitchHold-v2 block with frame_stack 5:
-    the stack is the only difference the comparison measures."""
+def test_the_memory_comparison_file_differs_from_its_counterpart_only_in_the_stack() -> None:
+    """agents/hyperparams/ppo_memory.yml is ppo.yml's PitchHold-v2 block with frame_stack 5,
+    trained on the robots its unstacked counterpart trained on (the 0.5 m/s-wind agents, whose
+    evaluation records their train_env_kwargs): the stack is the only difference the
+    comparison measures. The shipped block has since moved to stronger winds, and only there."""
     from agents.ppo import load_hyperparams
 
-    root = Path(__file__).resolve().parent.parent / "agents" / "hyperparams"
-    for task in ("PitchHold",):
-        env_id = f"Aerobat/{task}-v2"
-        shipped = load_hyperparams(env_id, root / "ppo.yml")
-        memory = load_hyperparams(env_id, root / "ppo_memory.yml")
-        assert memory.pop("frame_stack") == 5 and "frame_stack" not in shipped
-        assert memory == shipped, task
+    root = Path(__file__).resolve().parent.parent
+    env_id = "Aerobat/PitchHold-v2"
+    shipped = load_hyperparams(env_id, root / "agents" / "hyperparams" / "ppo.yml")
+    memory = load_hyperparams(env_id, root / "agents" / "hyperparams" / "ppo_memory.yml")
+    assert memory.pop("frame_stack") == 5 and "frame_stack" not in shipped
+    rob = json.loads(
+        (root / "docs/data/agents/v2-wind05/eval-pitchhold/robustness.json").read_text()
+    )
+    counterpart = rob["tasks"][env_id]["ppo_trained_on"]["seed0"]
+    assert memory.pop("train_env_kwargs") == counterpart
+    shipped_robots = shipped.pop("train_env_kwargs")
+    assert memory == shipped
+    # the shipped block differs from the counterpart's robots in the wind alone
+    shipped_robots["domain_randomization"]["wind_speed"] = [0.0, 0.5]
+    assert shipped_robots == counterpart
