@@ -2,8 +2,9 @@
 
 A call of a numba dispatcher first finds the compiled version for the argument types: for a
 (named) tuple of arrays, such as the simulator's ``KernelArrays``, that lookup alone costs
-about 4 us (docs/benchmarks.md, "Dispatch"), 2 % of an env step. :func:`bind` does it once
-and returns the compiled entry point, which converts the arguments and runs the machine code.
+about 2-4 us (``benchmarks/dispatch.py``, docs/benchmarks.md "Found back"). :func:`bind` does
+it once and returns the compiled entry point, which converts the arguments and runs the
+machine code.
 
 The entry point trusts its caller: every later call must pass arguments of exactly the types
 it was bound with (the same dtypes, dimensions and memory layout, tuples of the same shape).

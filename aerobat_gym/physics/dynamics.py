@@ -150,6 +150,18 @@ def _link_inertia_body(Ix, Is, In, side, th, out):
     out[1, 2] = out[2, 1] = side * c * s * (Is - In)
 
 
+@njit(cache=True, inline="always")
+def _link_mass_inertia(link, side, th_h, th_r, mp, Ib):
+    """Mass (kg) of link 0 (humerus) or 1 (radius) of one wing; its inertia (3, 3) in body
+    coordinates into Ib (:func:`_link_inertia_body`)."""
+    if link == 0:
+        _link_inertia_body(mp[MP.humerus_ix], mp[MP.humerus_is], mp[MP.humerus_in], side, th_h,
+                           Ib)  # fmt: skip
+        return mp[MP.humerus_mass]
+    _link_inertia_body(mp[MP.radius_ix], mp[MP.radius_is], mp[MP.radius_in], side, th_r, Ib)
+    return mp[MP.radius_mass]
+
+
 @njit(cache=True)
 def wing_links(side, th_h, th_r, w_h, w_r, l3c, l3cd, l3cdd, g, mp, out):
     """Kinematics of the two massed links of one wing, in the KS plane.
@@ -522,16 +534,8 @@ def assemble(
         wing_links(side, th_h, th_r, w_h, w_r, lens[w, 1], lensd[w, 1], lensdd[w, 1], g, mp,
                    ws_links)  # fmt: skip
         for link in range(2):  # humerus, then radius
-            if link == 0:
-                m = mp[MP.humerus_mass]
-                _link_inertia_body(mp[MP.humerus_ix], mp[MP.humerus_is], mp[MP.humerus_in],
-                                   side, th_h, Ib)  # fmt: skip
-                wj = w_h
-            else:
-                m = mp[MP.radius_mass]
-                _link_inertia_body(mp[MP.radius_ix], mp[MP.radius_is], mp[MP.radius_in], side,
-                                   th_r, Ib)  # fmt: skip
-                wj = w_r
+            m = _link_mass_inertia(link, side, th_h, th_r, mp, Ib)
+            wj = w_h if link == 0 else w_r
             jown = jh + link
             L = ws_links[link]
             A = ws_A
@@ -635,7 +639,8 @@ def assemble_body(
     mass moment about the body CoM and J the body's and links' inertia about it (body
     coordinates), and fb the applied forces less the links' bias accelerations, the wings'
     angular accelerations included (``fb = f_b - M_bw th''`` of the full system). It needs
-    none of the wing rows, so it costs about half of :func:`assemble`.
+    none of the wing rows, so it costs about three quarters of :func:`assemble`
+    (docs/benchmarks.md, "Found back").
 
     Args:
         v_world (3,), th (4,), thd (4,), thdd (4,): body-CoM velocity (m/s) and the wing
@@ -686,18 +691,9 @@ def assemble_body(
         wing_links(side, th_h, th_r, w_h, w_r, lens[w, 1], lensd[w, 1], lensdd[w, 1], g, mp,
                    ws_links)  # fmt: skip
         for link in range(2):  # humerus, then radius
-            if link == 0:
-                m = mp[MP.humerus_mass]
-                _link_inertia_body(mp[MP.humerus_ix], mp[MP.humerus_is], mp[MP.humerus_in],
-                                   side, th_h, Ib)  # fmt: skip
-                wj = w_h
-                aj = a_h
-            else:
-                m = mp[MP.radius_mass]
-                _link_inertia_body(mp[MP.radius_ix], mp[MP.radius_is], mp[MP.radius_in], side,
-                                   th_r, Ib)  # fmt: skip
-                wj = w_r
-                aj = a_r
+            m = _link_mass_inertia(link, side, th_h, th_r, mp, Ib)
+            wj = w_h if link == 0 else w_r
+            aj = a_h if link == 0 else a_r
             L = ws_links[link]
             rx = x0
             ry = side * L[0]
@@ -705,7 +701,8 @@ def assemble_body(
             rdy = side * L[6]
             rdz = L[7]
             # CoM acceleration relative to the body, body coordinates: the velocity-quadratic
-            # part and the wings' angular accelerations (L3c'' is in them through the KS)
+            # part (with L3c'', which moves the elbow: wing_links' L[8:10]) and the wings'
+            # angular accelerations
             by = side * L[8] + side * L[2] * a_h + side * L[4] * a_r
             bz = L[9] + L[3] * a_h + L[5] * a_r
             wxr0 = omega[1] * rz - omega[2] * ry
