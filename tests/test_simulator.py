@@ -109,6 +109,28 @@ def test_reset_robots_resets_only_those_rows_as_reset_would() -> None:
         sim.reset_robots([0], **{**kw, "fdc_lengths": [sim.fdc_max * 1.1]})
 
 
+@pytest.mark.parametrize("per_wing", [False, True])
+def test_reset_robots_unvalidated_writes_the_validated_state(per_wing: bool) -> None:
+    """``validate=False`` (the envs' resets) skips the checks, not the work: on strided column
+    views, as the env passes them, it writes the state and references the checked path does."""
+    params = AerobatParams().replace({"fdc.per_wing": per_wing})
+    sims = [Simulator(params, num_robots=2) for _ in range(2)]
+    k = sims[0].num_fdc_refs
+    lo = np.tile(sims[0].fdc_min, k // 4)
+    hi = np.tile(sims[0].fdc_max, k // 4)
+    init = np.array([[0.1, 2.5, -1.0, 1.3, 0.5, -0.2, 0.1, 0.1, 0.0, -0.3, 0.0, 0.0]])
+    fdc = lo + np.linspace(0.2, 0.7, k) * (hi - lo)
+    for sim, validate in zip(sims, (True, False), strict=True):
+        sim.reset(seed=3)
+        sim.reset_robots(
+            [1], roll=init[:, 0], pitch=init[:, 1], yaw=init[:, 2], crank_angle=init[:, 3],
+            omega_body=init[:, 4:7], velocity_world=init[:, 7:10],
+            fdc_lengths=fdc[None, :] if validate else fdc, validate=validate,
+        )  # fmt: skip
+    np.testing.assert_array_equal(sims[1].get_state(), sims[0].get_state())
+    np.testing.assert_array_equal(sims[1].fdc_references(), sims[0].fdc_references())
+
+
 def test_compiled_attitude_angles_equal_the_numpy_ones() -> None:
     """The compiled readers (the env's task step uses them) give the numpy functions' angles:
     pitch and bank to one unit in the last place (numpy's AVX-512 arctan2 and arcsin may differ

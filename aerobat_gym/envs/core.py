@@ -360,7 +360,7 @@ class AerobatBatch:
             self.sim.reset_robots(
                 rows, roll=init[:, 0], pitch=init[:, 1], yaw=init[:, 2], crank_angle=init[:, 3],
                 omega_body=init[:, 4:7], velocity_world=init[:, 7:10],
-                fdc_lengths=np.broadcast_to(self.initial_fdc, (m, self.num_refs)),
+                fdc_lengths=self.initial_fdc, validate=False,
             )  # fmt: skip
             self._ts[rows, action] = self.initial_action
             self._ts[rows, refs] = self.initial_fdc

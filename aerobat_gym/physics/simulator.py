@@ -327,7 +327,7 @@ class Simulator:
 
     def reset_robots(
         self, rows, *, roll, pitch, yaw, velocity_world, omega_body, crank_angle, fdc_lengths,
-        momentum_free: bool = True,
+        momentum_free: bool = True, validate: bool = True,
     ) -> None:  # fmt: skip
         """Reset only robots ``rows`` (M,) to the given initial states (the others and the clock
         are untouched): as :meth:`reset` without a seed, every value given per robot.
@@ -342,11 +342,27 @@ class Simulator:
             omega_body: (M, 3) rad/s.
             fdc_lengths: (M, 4|8) m, inside the box (also the held references).
             momentum_free: as in :meth:`reset`.
+            validate: False skips the checks of the rows, shapes, finiteness and the box, for a
+                caller whose values are right by construction (the envs' resets: their draws
+                are bounded by validated task settings, their lengths clipped to the box). A
+                wrong value is then a wrong state, not an error.
 
         Raises:
             ValueError: a shape, a non-finite value or a length outside the box.
             LinkageError: the linkage cannot close at some robot's initial state.
         """
+        if not validate:
+            c = np.ascontiguousarray
+            fdc8 = np.empty((len(rows), 8))
+            fdc8[:, : self.num_fdc_refs] = fdc_lengths
+            if self.num_fdc_refs == 4:
+                fdc8[:, 4:] = fdc8[:, :4]
+            self._reset_rows(
+                c(rows, dtype=np.int64), c(roll, dtype=float), c(pitch, dtype=float),
+                c(yaw, dtype=float), c(velocity_world, dtype=float), c(omega_body, dtype=float),
+                c(crank_angle, dtype=float), fdc8, momentum_free,
+            )  # fmt: skip
+            return
         rows = np.asarray(rows, dtype=np.int64)
         m = rows.shape[0]
         if rows.ndim != 1 or (m and (rows.min() < 0 or rows.max() >= self.num_robots)):
