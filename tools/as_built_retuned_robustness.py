@@ -2,14 +2,16 @@
 
     python tools/as_built_retuned_robustness.py results/calibration-as-built-seed0/calibration.json
         --out docs/data/calibration/as-built/retuned.jsonl [--only "plate chord -10 %" ...]
+        [--seed 1]
 
 The calibration's sensitivity table keeps the chosen point's zero path and gains fixed under
 each one-at-a-time perturbation (``PERTURBATIONS["as_built"]``). Here each perturbed robot gets
 its own: the zero-path and gain searches of the as-built calibration budget
-(``CALIBRATION_BUDGETS["as_built"]``, seed 0) run on it, and the targets are judged on the
-result. One JSON line per perturbation is appended to ``--out`` as it finishes (a line already
-there is skipped, so an interrupted run continues). About 5 min per perturbation on an idle
-2-core machine.
+(``CALIBRATION_BUDGETS["as_built"]``, seed 0 unless ``--seed``) run on it, and the targets are
+judged on the result. One JSON line per perturbation and seed is appended to ``--out`` as it
+finishes (a line already there for the same label and seed is skipped, so an interrupted run
+continues; a line without a seed is seed 0's). About 5 min per perturbation on an idle 2-core
+machine.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("calibration", type=Path, help="a calibration.json of the as-built model")
     ap.add_argument("--out", type=Path, required=True, help="JSON-lines file to append to")
     ap.add_argument("--only", nargs="*", default=None, help="perturbation labels to run")
+    ap.add_argument("--seed", type=int, default=0, help="the searches' seed (default 0)")
     args = ap.parse_args(argv)
     data = json.loads(args.calibration.read_text(encoding="utf-8"))
     if data.get("model") != "as_built":
@@ -43,20 +46,26 @@ def main(argv=None) -> int:
         if bad:
             raise SystemExit(f"--only {bad}: valid labels {labels}")
         perts = tuple(p for p in perts if p.label in args.only)
+    if args.seed < 0:
+        raise SystemExit(f"--seed {args.seed}: valid seeds are integers >= 0")
     done = set()
     if args.out.exists():
-        done = {json.loads(line)["label"] for line in args.out.read_text().splitlines() if line}
+        lines = [json.loads(line) for line in args.out.read_text().splitlines() if line]
+        done = {(d["label"], d.get("seed", 0)) for d in lines}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for pert in perts:
-        if pert.label in done:
-            print(f"{pert.label}: done already")
+        if (pert.label, args.seed) in done:
+            print(f"{pert.label}, seed {args.seed}: done already")
             continue
         ov = pert.overrides(base)
         t0 = time.perf_counter()
-        rep = run_reproduction(CALIBRATION_BUDGETS["as_built"], seed=0, params=base.replace(ov))
+        rep = run_reproduction(
+            CALIBRATION_BUDGETS["as_built"], seed=args.seed, params=base.replace(ov)
+        )
         cm = rep.closed_metrics
         line = {
             "label": pert.label,
+            "seed": args.seed,
             "overrides": {k: v for k, v in ov.items() if isinstance(v, (int, float, str))},
             "targets_met": rep.targets_met,
             "targets": [t.to_dict() for t in rep.targets],
@@ -72,8 +81,9 @@ def main(argv=None) -> int:
         with args.out.open("a", encoding="utf-8") as f:
             f.write(json.dumps(line) + "\n")
         lo, hi = cm.hold_window_range_deg
-        print(f"{pert.label}: {rep.targets_met}/{len(rep.targets)} targets, hold {lo:.1f}-{hi:.1f}"
-              f" deg, {'held' if cm.held else 'not held'} ({line['wall_s']:.0f} s)")  # fmt: skip
+        print(f"{pert.label}, seed {args.seed}: {rep.targets_met}/{len(rep.targets)} targets, "
+              f"hold {lo:.1f}-{hi:.1f} deg, {'held' if cm.held else 'not held'} "
+              f"({line['wall_s']:.0f} s)")  # fmt: skip
     return 0
 
 
