@@ -1,0 +1,42 @@
+"""tools/dev.py's choice of pytest workers: the slow tests spread over the cores with each file
+kept on one worker, the fast suite in one process, and the plugin it needs in the dev extra."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def dev():
+    spec = importlib.util.spec_from_file_location("dev_tool", ROOT / "tools" / "dev.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(
+    ("cores", "slow", "expected"),
+    [
+        (2, True, ["-n", "2", "--dist", "loadfile"]),
+        (16, True, ["-n", "4", "--dist", "loadfile"]),
+        (1, True, []),
+        (None, True, []),
+        (2, False, []),
+    ],
+)
+def test_workers_follow_the_cores_only_with_the_slow_tests(dev, monkeypatch, cores, slow, expected):
+    monkeypatch.setattr(dev.os, "cpu_count", lambda: cores)
+    assert dev.workers(slow) == expected
+
+
+def test_the_dev_extra_brings_pytest_xdist() -> None:
+    requires = importlib.metadata.requires("aerobat_gym") or []
+    dev_extra = [r for r in requires if r.replace(" ", "").endswith('extra=="dev"')]
+    assert any(r.startswith("pytest-xdist") for r in dev_extra), requires
