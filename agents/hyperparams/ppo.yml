@@ -47,10 +47,11 @@ train.py:
   # SensorNoise() (evaluated at 1x), masses nominal (evaluated x U(0.9, 1.1)), FDC bandwidth
   # x U(0.8, 1) (evaluated x 0.7), a mean wind (evaluated at 1 m/s); springs, dampers and
   # aerodynamic coefficients as DomainRandomization's defaults (docs/agents_v2.md).
-  # The mean wind is U(0, 0.5) m/s except on PitchHold-v2, U(0, 0.8): trained at 0.5 it
-  # failed the 1 m/s condition, and at 0.8 it passes every condition. PitchTrack-v2 and
-  # AttitudeHold-v2 trained at 0.8 came out worse on the nominal robot and kept 0.5
-  # (docs/agents_v2.md, "A stronger training wind")
+  # The mean wind is U(0, 0.5) m/s except on PitchHold-v2 and AttitudeHold-v2, U(0, 0.8):
+  # trained at 0.5 both failed the 1 m/s condition. At 0.8 PitchHold-v2 passes every
+  # condition in 600k steps; AttitudeHold-v2 needs 2M steps (its 0.8 m/s curve still rose at
+  # 1M), and is then better than at 0.5 on every condition. PitchTrack-v2 trained at 0.8 came
+  # out worse and keeps 0.5 (docs/agents_v2.md, "A stronger training wind")
   Aerobat/GustRejection-v2:
     train_env_kwargs: &robust
       sensor_noise: &training_noise
@@ -67,7 +68,7 @@ train.py:
         fdc_bandwidth_scale: [0.8, 1.0]
         wind_speed: [0.0, 0.5]
   Aerobat/PitchHold-v2:
-    train_env_kwargs:
+    train_env_kwargs: &robust_wind08
       sensor_noise: *training_noise
       domain_randomization:
         mass_scale: [1.0, 1.0]
@@ -79,7 +80,7 @@ train.py:
   Aerobat/PitchTrack-v2:
     train_env_kwargs: *robust
   Aerobat/AttitudeHold-v2:
-    train_env_kwargs: *robust
+    train_env_kwargs: *robust_wind08
 
 # PitchHold: the best trial of the Optuna study (trial 5 of pitchhold-200k, docs/agents.md,
 # "Hyperparameter search"), adopted after a 3-seed, 1M-step repeat on the current model beat
@@ -140,10 +141,11 @@ Aerobat/GustRejection-v2:
 
 # AttitudeHold-v2: the best trial (2) of its own study, attitudehold-v2-200k (6 trials of 200k
 # steps; last evaluation -2528, next best -3421; every trial far from the baseline's return at
-# 200k): learning rate 5.3e-5, 16 epochs, gamma 0.995
+# 200k): learning rate 5.3e-5, 16 epochs, gamma 0.995. 2M steps: the shipped seeds trained 1M
+# and were resumed for 1M more (train.py --resume RUN --timesteps 1000000)
 Aerobat/AttitudeHold-v2:
   <<: *v2
-  n_timesteps: 1000000
+  n_timesteps: 2000000
   n_epochs: 16
   gamma: 0.995
   gae_lambda: 0.9189344304966457

@@ -1,6 +1,6 @@
 env_id: Aerobat/AttitudeHold-v2
 seed: 2
-timesteps: 1001472
+timesteps: 2002944
 hyperparams:
   eval_freq: 50000
   eval_episodes: 8
@@ -30,7 +30,7 @@ hyperparams:
       - 1.0
       wind_speed:
       - 0.0
-      - 0.5
+      - 0.8
   policy: MlpPolicy
   n_envs: 16
   n_timesteps: 1000000
