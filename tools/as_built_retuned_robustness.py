@@ -2,7 +2,7 @@
 
     python tools/as_built_retuned_robustness.py results/calibration-as-built-seed0/calibration.json
         --out docs/data/calibration/as-built/retuned.jsonl [--only "plate chord -10 %" ...]
-        [--seed 1]
+        [--seed 1] [--kc-bound 0.039]
 
 The calibration's sensitivity table keeps the chosen point's zero path and gains fixed under
 each one-at-a-time perturbation (``PERTURBATIONS["as_built"]``). Here each perturbed robot gets
@@ -10,14 +10,17 @@ its own: the zero-path and gain searches of the as-built calibration budget
 (``CALIBRATION_BUDGETS["as_built"]``, seed 0 unless ``--seed``) run on it, and the targets are
 judged on the result. One JSON line per perturbation and seed is appended to ``--out`` as it
 finishes (a line already there for the same label and seed is skipped, so an interrupted run
-continues; a line without a seed is seed 0's). About 5 min per perturbation on an idle 2-core
-machine.
+continues; a line without a seed is seed 0's). ``--kc-bound`` replaces the budget's uniform gain
+bound (``AS_BUILT_KC_BOUND``, m/rad; each FDC's swing bound still applies), and its lines say so.
+About 5 min per perturbation on an idle 2-core machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 
@@ -33,6 +36,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, required=True, help="JSON-lines file to append to")
     ap.add_argument("--only", nargs="*", default=None, help="perturbation labels to run")
     ap.add_argument("--seed", type=int, default=0, help="the searches' seed (default 0)")
+    ap.add_argument("--kc-bound", type=float, default=None,
+                    help="uniform gain bound, m/rad (default the budget's)")  # fmt: skip
     args = ap.parse_args(argv)
     data = json.loads(args.calibration.read_text(encoding="utf-8"))
     if data.get("model") != "as_built":
@@ -48,24 +53,28 @@ def main(argv=None) -> int:
         perts = tuple(p for p in perts if p.label in args.only)
     if args.seed < 0:
         raise SystemExit(f"--seed {args.seed}: valid seeds are integers >= 0")
+    budget = CALIBRATION_BUDGETS["as_built"]
+    if args.kc_bound is not None:
+        if not (math.isfinite(args.kc_bound) and 0.0 < args.kc_bound <= 0.5):
+            raise SystemExit(f"--kc-bound {args.kc_bound}: valid: finite, in (0, 0.5] m/rad")
+        budget = dataclasses.replace(budget, kc_bound=args.kc_bound)
     done = set()
     if args.out.exists():
         lines = [json.loads(line) for line in args.out.read_text().splitlines() if line]
-        done = {(d["label"], d.get("seed", 0)) for d in lines}
+        done = {(d["label"], d.get("seed", 0), d.get("kc_bound")) for d in lines}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for pert in perts:
-        if (pert.label, args.seed) in done:
+        if (pert.label, args.seed, args.kc_bound) in done:
             print(f"{pert.label}, seed {args.seed}: done already")
             continue
         ov = pert.overrides(base)
         t0 = time.perf_counter()
-        rep = run_reproduction(
-            CALIBRATION_BUDGETS["as_built"], seed=args.seed, params=base.replace(ov)
-        )
+        rep = run_reproduction(budget, seed=args.seed, params=base.replace(ov))
         cm = rep.closed_metrics
         line = {
             "label": pert.label,
             "seed": args.seed,
+            **({"kc_bound": args.kc_bound} if args.kc_bound is not None else {}),
             "overrides": {k: v for k, v in ov.items() if isinstance(v, (int, float, str))},
             "targets_met": rep.targets_met,
             "targets": [t.to_dict() for t in rep.targets],
