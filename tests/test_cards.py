@@ -52,6 +52,19 @@ def test_a_card_says_what_the_files_and_the_evaluation_hold(tmp_path, evaluation
     assert 'Path("agents/trained/PitchHold-v1/seed2")' in text
 
 
+def test_a_resumed_run_names_the_commits_of_all_its_sessions(tmp_path, evaluation) -> None:
+    import json
+
+    folder = tmp_path / "PitchHold-v1"
+    shutil.copytree(SHIPPED, folder)
+    meta_path = folder / "seed1" / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    first = {**meta, "git": "0123456789abcdef0123", "history": []}
+    meta_path.write_text(json.dumps({**meta, "history": [first]}))
+    text = write_card(folder, evaluation / "nominal", evaluation).read_text()
+    assert "- code: git `0123456789ab`, `e830ce191eec`;" in text
+
+
 def test_a_report_of_another_task_is_refused(tmp_path, evaluation, capsys) -> None:
     folder = tmp_path / "PitchTrack-v1"
     shutil.copytree(ROOT / "agents" / "trained" / "PitchTrack-v1", folder)

@@ -12,7 +12,8 @@ and its ``nominal/report.json``, written by ``evaluate.py --shipped --env Aeroba
 and settled-window RMSE with intervals, survival, verdict), the held-out-physics table
 (baseline / PPO settled RMSE IQM and PPO's change per condition), where ``--clean`` holds the
 same evaluation of the clean-sensor agents, the two trainings side by side, and, for the tasks
-that ``--winds`` holds evaluations of in other training winds, each wind's held-out physics.
+that ``--winds`` holds evaluations of in other trainings (wind range and budget: each such folder
+has a ``training.json`` of the steps per seed), each training's held-out physics.
 """
 
 from __future__ import annotations
@@ -141,21 +142,48 @@ def _training_wind(rob: dict) -> str:
     return f"U({lo:g}, {hi:g}) m/s"
 
 
-def training_winds(roots: list[Path]) -> list[str]:
-    """Per task evaluated in more than one training wind (the eval folders under ``roots``):
-    PPO's settled RMSE IQM and change per condition for each wind, and the verdict."""
+def _steps_per_seed(root: Path, env_id: str, agents: Path, data: Path) -> int:
+    """Training steps per seed of the runs evaluated under ``root``: for the shipped agents'
+    data folder, their run files (``agents/<Task>-v2/seed*/meta.json``); for another folder,
+    its ``training.json`` (env id -> steps per seed, written when the runs were evaluated)."""
+    if root.resolve() == data.resolve():
+        task = env_id.removeprefix("Aerobat/")
+        steps = {
+            json.loads(m.read_text())["num_timesteps"]
+            for m in sorted((agents / task).glob("seed*/meta.json"))
+        }
+    else:
+        steps = {json.loads((root / "training.json").read_text())[env_id]}
+    if len(steps) != 1:
+        raise ValueError(f"{root}: the runs of {env_id} trained for different budgets: {steps}")
+    return steps.pop()
+
+
+def _millions(steps: int) -> str:
+    return f"{round(steps / 1e5) / 10:g}M"
+
+
+def training_winds(roots: list[Path], agents: Path, data: Path) -> list[str]:
+    """Per task evaluated in more than one training (the eval folders under ``roots``: wind
+    range and budget): PPO's settled RMSE IQM and change per condition for each, the verdict."""
     lines = [
-        "| task | training wind | " + " | ".join(CONDITION_WORDS.values()) + " | target |",
-        "|---|---|" + "---|" * len(CONDITION_WORDS) + "---|",
+        "| task | training wind | steps per seed | "
+        + " | ".join(CONDITION_WORDS.values())
+        + " | target |",
+        "|---|---|---|" + "---|" * len(CONDITION_WORDS) + "---|",
     ]
     for task in TASKS:
         env_id = f"Aerobat/{task}-v2"
-        found = [f for f in (_find(root, task) for root in roots) if f is not None]
-        entries = [json.loads((f / "robustness.json").read_text())["tasks"][env_id] for f in found]
-        by_wind = {_training_wind(e): e for e in entries}
-        if len(by_wind) < 2:
+        found = [(root, _find(root, task)) for root in roots]
+        entries = {
+            (_training_wind(e), _steps_per_seed(root, env_id, agents, data)): e
+            for root, f in found
+            if f is not None
+            for e in [json.loads((f / "robustness.json").read_text())["tasks"][env_id]]
+        }
+        if len(entries) < 2:
             continue
-        for wind, e in sorted(by_wind.items()):
+        for (wind, steps), e in sorted(entries.items()):
             cells = []
             for cond in CONDITION_WORDS:
                 c = e["conditions"][cond]
@@ -166,7 +194,11 @@ def training_winds(roots: list[Path]) -> list[str]:
                 cells.append(cell)
             v = e["verdict"]
             verdict = v["status"] + (f" ({', '.join(v['failing'])})" if v["failing"] else "")
-            lines.append(f"| {task}-v2 | {wind} | " + " | ".join(cells) + f" | {verdict} |")
+            lines.append(
+                f"| {task}-v2 | {wind} | {_millions(steps)} | "
+                + " | ".join(cells)
+                + f" | {verdict} |"
+            )
     return lines
 
 
@@ -227,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     winds = [args.data, *(w for w in args.winds if w.is_dir())]
     if len(winds) > 1:
         print("\nTraining winds (PPO's settled RMSE IQM, deg, and change against the baseline):\n")
-        print("\n".join(training_winds(winds)))
+        print("\n".join(training_winds(winds, args.agents, args.data)))
     return 0
 
 

@@ -99,6 +99,22 @@ def _failure_modes(rows: list[dict[str, str]], policies: list[str]) -> list[str]
     return out
 
 
+def _short(commit: str) -> str:
+    """A commit's first 12 digits, and ``-dirty`` when the tree had uncommitted changes."""
+    dirty = commit.endswith("-dirty")
+    return commit.removesuffix("-dirty")[:12] + ("-dirty" if dirty else "")
+
+
+def _commits(metas) -> list[str]:
+    """The git commits the runs trained at, sorted: each run's last session and, for a resumed
+    run, the earlier sessions of its ``history`` ("?" where a session recorded none)."""
+    found = set()
+    for meta in metas:
+        for session in (*meta.get("history", []), meta):
+            found.add(session.get("git") or "?")
+    return sorted(found)
+
+
 def write_card(
     folder: Path,
     report_dir: Path,
@@ -158,7 +174,7 @@ def write_card(
             else "the task as registered (no train_env_kwargs)"
         ),
         "- code: git "
-        + ", ".join(sorted({f"`{f['meta'].get('git', '?')[:12]}`" for f in facts.values()}))
+        + ", ".join(f"`{_short(g)}`" for g in _commits(f["meta"] for f in facts.values()))
         + f"; aerobat_gym {shipped['meta'].get('aerobat_gym')}, stable-baselines3 "
         f"{shipped['meta'].get('stable_baselines3')}, torch {shipped['meta'].get('torch')}",
         "",

@@ -50,8 +50,9 @@ train.py:
   # The mean wind is U(0, 0.5) m/s except on PitchHold-v2 and AttitudeHold-v2, U(0, 0.8):
   # trained at 0.5 both failed the 1 m/s condition. At 0.8 PitchHold-v2 passes every
   # condition in 600k steps; AttitudeHold-v2 needs 2M steps (its 0.8 m/s curve still rose at
-  # 1M), and is then better than at 0.5 on every condition. PitchTrack-v2 trained at 0.8 came
-  # out worse and keeps 0.5 (docs/agents_v2.md, "A stronger training wind")
+  # 1M), and then beats its 0.5 m/s agents on every condition but the slow FDCs (both pass
+  # that one). PitchTrack-v2 trained at 0.8 came out worse and keeps 0.5 (docs/agents_v2.md,
+  # "A stronger training wind")
   Aerobat/GustRejection-v2:
     train_env_kwargs: &robust
       sensor_noise: &training_noise
