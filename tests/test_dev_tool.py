@@ -1,5 +1,5 @@
-"""tools/dev.py's choice of pytest workers: the slow tests spread over the cores with each file
-kept on one worker, the fast suite in one process, and the plugin it needs in the dev extra."""
+"""tools/dev.py's choice of pytest workers: the tests spread over the cores with each file kept
+on one worker, and the plugin it needs in the dev extra."""
 
 from __future__ import annotations
 
@@ -22,18 +22,17 @@ def dev():
 
 
 @pytest.mark.parametrize(
-    ("cores", "slow", "expected"),
+    ("cores", "expected"),
     [
-        (2, True, ["-n", "2", "--dist", "loadfile"]),
-        (16, True, ["-n", "4", "--dist", "loadfile"]),
-        (1, True, []),
-        (None, True, []),
-        (2, False, []),
+        (2, ["-n", "2", "--dist", "loadfile"]),
+        (16, ["-n", "4", "--dist", "loadfile"]),
+        (1, []),
+        (None, []),
     ],
 )
-def test_workers_follow_the_cores_only_with_the_slow_tests(dev, monkeypatch, cores, slow, expected):
+def test_workers_follow_the_cores(dev, monkeypatch, cores, expected) -> None:
     monkeypatch.setattr(dev.os, "cpu_count", lambda: cores)
-    assert dev.workers(slow) == expected
+    assert dev.workers() == expected
 
 
 def test_the_dev_extra_brings_pytest_xdist() -> None:

@@ -13,8 +13,8 @@ builds the docs site (`mkdocs build --strict` into a temporary folder, a few sec
 first compiles the numba kernels once into the checkout's cache (`benchmarks/compile_time.py
 --warm`: about 100 s of CPU on a fresh clone, under a second afterwards), so that the test
 processes load them instead; ruff, mypy (and on CI the docs build) run beside it on the other
-core, and their output follows the tests'. With the slow tests (CI, `--all`) pytest runs one
-worker per core (pytest-xdist, up to 4; `-- -n 0` runs them in one process).
+core, and their output follows the tests'. pytest runs one worker per core (pytest-xdist, up
+to 4; `-- -n 0` runs the tests in one process).
 
 Standard library only, so it runs before anything is installed.
 
@@ -163,7 +163,7 @@ def run_tests(include_slow: bool, extra: list[str]) -> int:
         # the 25 slowest tests close the log: where CI's time budget goes
         durations = ["--durations=25"] if on_ci else []
         code = call(
-            [PYTHON, "-m", "pytest", *selection, *durations, *workers(include_slow), *extra],
+            [PYTHON, "-m", "pytest", *selection, *durations, *workers(), *extra],
             check=False,
         )
         if code == PYTEST_NO_TESTS:
@@ -179,15 +179,15 @@ def run_tests(include_slow: bool, extra: list[str]) -> int:
     return code
 
 
-def workers(include_slow: bool) -> list[str]:
-    """pytest-xdist arguments: with the slow tests, one worker per core up to 4, each test file
-    kept on one worker (``--dist loadfile``: a file's module fixtures are built once, and its
-    servers and run folders are its own). The slow tests mostly wait on subprocesses (pip,
-    training runs, sweep workers, PostgreSQL, a browser), so two workers on 2 cores halve their
-    time (docs/benchmarks.md, "The test suite and the first run"). The fast suite alone stays in
-    one process: there each worker's own imports and kernel loads cost more than it wins."""
+def workers() -> list[str]:
+    """pytest-xdist arguments: one worker per core, up to 4, each test file kept on one worker
+    (``--dist loadfile``: a file's module fixtures are built once, and its servers and run
+    folders are its own). On the idle 2-core VM two workers halve pytest's time, for the fast
+    suite (2 min 21 s against 4 min 46 s) and with the slow tests, which mostly wait on
+    subprocesses (docs/benchmarks.md, "The test suite and the first run"). ``-- -n 0`` runs
+    them in one process."""
     cores = os.cpu_count() or 1
-    if not include_slow or cores < 2:
+    if cores < 2:
         return []
     return ["-n", str(min(cores, 4)), "--dist", "loadfile"]
 
