@@ -27,12 +27,21 @@ def dev():
         (2, ["-n", "2", "--dist", "loadfile"]),
         (16, ["-n", "4", "--dist", "loadfile"]),
         (1, []),
-        (None, []),
     ],
 )
 def test_workers_follow_the_cores(dev, monkeypatch, cores, expected) -> None:
-    monkeypatch.setattr(dev.os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(dev, "usable_cores", lambda: cores)
     assert dev.workers() == expected
+
+
+def test_the_usable_cores_are_the_affinity_else_the_count(dev, monkeypatch) -> None:
+    monkeypatch.setattr(dev.os, "sched_getaffinity", lambda pid: {0, 3, 5}, raising=False)
+    assert dev.usable_cores() == 3
+    monkeypatch.delattr(dev.os, "sched_getaffinity")
+    monkeypatch.setattr(dev.os, "cpu_count", lambda: None)
+    assert dev.usable_cores() == 1
+    monkeypatch.setattr(dev.os, "cpu_count", lambda: 6)
+    assert dev.usable_cores() == 6
 
 
 def test_the_dev_extra_brings_pytest_xdist() -> None:

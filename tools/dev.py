@@ -186,10 +186,19 @@ def workers() -> list[str]:
     suite (2 min 21 s against 4 min 46 s) and with the slow tests, which mostly wait on
     subprocesses (docs/benchmarks.md, "The test suite and the first run"). ``-- -n 0`` runs
     them in one process."""
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     if cores < 2:
         return []
     return ["-n", str(min(cores, 4)), "--dist", "loadfile"]
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS reports one, as in a
+    container limited to some of the machine's cores), else the machine's count."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS and Windows have no affinity call
+        return os.cpu_count() or 1
 
 
 class Background:
