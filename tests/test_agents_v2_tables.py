@@ -4,20 +4,17 @@ evaluations and the shipped run files: a number on the page that the data do not
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import io
 from pathlib import Path
 
+from tests.scripts import load_script
+
 ROOT = Path(__file__).resolve().parent.parent
-TOOL = ROOT / "tools" / "agents_v2_tables.py"
 PAGE = ROOT / "docs" / "agents_v2.md"
 
 
 def _tool_output() -> str:
-    spec = importlib.util.spec_from_file_location("agents_v2_tables", TOOL)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("tools/agents_v2_tables.py")
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         assert (

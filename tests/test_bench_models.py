@@ -3,22 +3,14 @@ benchmarks/compare.py time trees older than the presets on the same (paper) mode
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
 from aerobat_gym.params import AerobatParams
-
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "bench.py"
+from tests.scripts import load_script
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_under_test", BENCH)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/bench.py", "bench_under_test")
 
 
 def test_the_physics_bench_flies_the_model_it_is_asked_for() -> None:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +16,7 @@ from aerobat_gym.studies.reproduction.flight_metrics import (
     window_samples,
 )
 from aerobat_gym.studies.reproduction.flights import SAMPLE_DT, Flight, fly
+from tests.scripts import load_script
 
 # the first calibration point of the as-built model (docs/as_built_flight.md): balance -22 mm,
 # stiffness 0.04 N m/rad, its zero path (m) and gains (m/rad) from the calibration budget
@@ -154,11 +153,7 @@ def test_the_calibrated_holds_flight_means_do_not_depend_on_the_sampling():
 def test_the_flight_tool_reports_the_calibrations_flight_metrics():
     """tools/as_built_flight.py prints the figures of the same flight and the same functions
     the calibration's targets use."""
-    spec = importlib.util.spec_from_file_location(
-        "as_built_flight", Path(__file__).resolve().parent.parent / "tools" / "as_built_flight.py"
-    )
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_script("tools/as_built_flight.py")
     p = AerobatParams()
     pc = p.pitch_control
     figures = tool.flight_figures(p, pc.l_ref_zp, pc.K_c)

@@ -5,9 +5,7 @@ hover authority the physics does not give (nose down at lift)."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from aerobat_gym.params import AerobatParams
 from aerobat_gym.studies import reproduction as rp
 from aerobat_gym.studies.calibration.grid import CALIBRATION_BUDGETS
 from aerobat_gym.studies.reproduction.optimize import gain_bounds
+from tests.scripts import load_script
 
 P = AerobatParams()
 SHIPPED = P.pitch_control
@@ -145,11 +144,7 @@ def test_trim_map_leaves_a_gap_where_the_held_inflow_has_no_fixed_point(monkeypa
 
 def _tool(name: str):
     """tools/<name>.py as a module (tools/ is no package)."""
-    path = Path(__file__).resolve().parent.parent / "tools" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(f"tools/{name}.py")
 
 
 def test_the_authority_tool_defaults_to_the_calibrated_model() -> None:

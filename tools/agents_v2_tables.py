@@ -174,13 +174,13 @@ def training_winds(roots: list[Path], agents: Path, data: Path) -> list[str]:
     ]
     for task in TASKS:
         env_id = f"Aerobat/{task}-v2"
-        found = [(root, _find(root, task)) for root in roots]
-        entries = {
-            (_training_wind(e), _steps_per_seed(root, env_id, agents, data)): e
-            for root, f in found
-            if f is not None
-            for e in [json.loads((f / "robustness.json").read_text())["tasks"][env_id]]
-        }
+        entries = {}
+        for root in roots:
+            folder = _find(root, task)
+            if folder is None:
+                continue
+            e = json.loads((folder / "robustness.json").read_text())["tasks"][env_id]
+            entries[(_training_wind(e), _steps_per_seed(root, env_id, agents, data))] = e
         if len(entries) < 2:
             continue
         for (wind, steps), e in sorted(entries.items()):
@@ -244,7 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--winds", type=Path, nargs="*",
         default=[Path("docs/data/agents/v2-wind05"), Path("docs/data/agents/v2-wind08")],
-        help="folders of evaluations of agents trained in other winds than the shipped ones",
+        help="folders of evaluations of agents trained otherwise than the shipped ones (wind "
+        "range or budget), each with a training.json of steps per seed",
     )  # fmt: skip
     args = ap.parse_args(argv)
     print("Training:\n")

@@ -353,14 +353,10 @@ class Simulator:
         """
         if not validate:
             c = np.ascontiguousarray
-            fdc8 = np.empty((len(rows), 8))
-            fdc8[:, : self.num_fdc_refs] = fdc_lengths
-            if self.num_fdc_refs == 4:
-                fdc8[:, 4:] = fdc8[:, :4]
             self._reset_rows(
                 c(rows, dtype=np.int64), c(roll, dtype=float), c(pitch, dtype=float),
                 c(yaw, dtype=float), c(velocity_world, dtype=float), c(omega_body, dtype=float),
-                c(crank_angle, dtype=float), fdc8, momentum_free,
+                c(crank_angle, dtype=float), self._refs8(fdc_lengths, len(rows)), momentum_free,
             )  # fmt: skip
             return
         rows = np.asarray(rows, dtype=np.int64)
@@ -429,8 +425,14 @@ class Simulator:
                 f"{name}[{r}, {c}] ({nm}) = {a2[r, c] * 1e3:.4f} mm is outside the verified FDC "
                 f"box [{lo[c] * 1e3:.4f}, {hi[c] * 1e3:.4f}] mm"
             )
+        return self._refs8(np.minimum(np.maximum(a, lo), hi), n)
+
+    def _refs8(self, refs, n: int) -> np.ndarray:
+        """(n, 8) references, both wings, from (n, k) or (k,) ones (k = :attr:`num_fdc_refs`;
+        symmetric ones duplicated for the right wing)."""
+        k = self.num_fdc_refs
         out = np.empty((n, 8))
-        out[:, :k] = np.minimum(np.maximum(a, lo), hi)
+        out[:, :k] = refs
         if k == 4:
             out[:, 4:] = out[:, :4]
         return out
